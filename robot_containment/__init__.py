@@ -1,0 +1,1 @@
+"""Task-space position and containment control of redundant arms with bounded torques."""

@@ -1,0 +1,251 @@
+"""The bounded-input task-space controller of eq. (6)-(8) for one robot (SPEC section 2).
+
+    controller = Controller(robot, phi=1.0, lam=1.0, sigma=1.0, torque_limit=20.0,
+                            subtask=JointCombinationCost(robot.dof))
+    step = controller.compute(q, qd, x_ref, xd_ref, xdd_ref)
+    send(step.tau_applied)
+
+The same class drives leaders and followers: only the reference differs.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigurationError, StateError
+from .law import SCALARS, config_vector, control_law, output_layout
+from .nonlinearity import Atan, Nonlinearity
+from .robot import Robot
+from .saturation import Saturation
+from .subtasks import NoSubTask, SubTask, SubTaskSum
+
+
+class SingularityError(StateError):
+    """J J^T is singular and the policy is to refuse rather than damp."""
+
+
+class SingularityWarning(UserWarning):
+    """The controller entered its damped region near a singular configuration."""
+
+
+class GravityBoundWarning(UserWarning):
+    """A torque bound is below the model's gravity torque: the paper's Omega < B fails."""
+
+
+@dataclass(frozen=True)
+class SingularityPolicy:
+    """Damped least squares that fades in near singular J J^T.
+
+    Away from singularities the law is exactly the paper's. When the manipulability
+    w = sqrt(det(J J^T)) [m^epsilon] falls below `threshold`, J J^T is replaced by
+    J J^T + mu^2 I with mu^2 = max_damping^2 (1 - w^2 / threshold^2): 0 at the threshold,
+    max_damping^2 at a singularity, differentiable in time (its rate enters zetadot exactly).
+    A `SingularityWarning` naming the state is issued the first time. With `max_damping = 0`
+    the controller raises `SingularityError` instead (below `threshold`).
+    """
+
+    threshold: float = 1e-3  # [m^epsilon]
+    max_damping: float = 0.05  # [m]
+
+    def __post_init__(self) -> None:
+        if not (self.threshold > 0 and math.isfinite(self.threshold)):
+            raise ConfigurationError(f"SingularityPolicy: threshold = {self.threshold} must be > 0")
+        if not (self.max_damping >= 0 and math.isfinite(self.max_damping)):
+            raise ConfigurationError(f"SingularityPolicy: max_damping = {self.max_damping} must be >= 0")
+
+
+def _per_entry(value, size: int, name: str, what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    if arr.shape != (size,):
+        raise ConfigurationError(f"{name} has {arr.size} entries; give a scalar or one value per {what} ({size})")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ConfigurationError(f"{name} = {arr} must be positive and finite (Section IV)")
+    return arr
+
+
+class ControlStep:
+    """The signals of one `Controller.compute` call, as views on the controller's buffer.
+
+    The arrays are overwritten by the next call: `copy()` keeps them.
+    tau_cmd (8), tau_applied = S(tau_cmd) (2), e, edot (5), zeta, zetadot (6), phi = qd - zeta,
+    delta (Delta of (8)), psi (the sub-task vector); scalars listed in `law.SCALARS`.
+    """
+
+    def __init__(self, buffer: np.ndarray, layout: dict) -> None:
+        self._buffer, self._layout = buffer, layout
+        for name in ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi"):
+            setattr(self, name, buffer[layout[name]])
+
+    def __getattr__(self, name: str) -> float:
+        layout = self.__dict__.get("_layout", {})
+        if name in SCALARS:
+            return float(self._buffer[layout[name]])
+        raise AttributeError(name)
+
+    def copy(self) -> dict[str, np.ndarray | float]:
+        """A dict of copies of every signal."""
+        signals = {k: getattr(self, k).copy() for k in ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi")}
+        signals.update({k: getattr(self, k) for k in SCALARS if k != "finite"})
+        return signals
+
+
+class Controller:
+    """Eq. (6)-(8) with saturation (2) for one robot.
+
+    robot        -- the `Robot` (its Pinocchio model is the controller's model)
+    phi          -- Phi, positive, scalar or one per task axis
+    lam          -- Lambda, positive, scalar or one per task axis
+    sigma        -- Sigma, positive, scalar or one per joint
+    torque_limit -- B [N m], scalar or per joint; None takes the URDF effort limits
+    nonlinearity -- P (default `Atan(1)`)
+    subtask      -- null-space `SubTask` (default none)
+    singularity  -- `SingularityPolicy`
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        phi=1.0,
+        lam=1.0,
+        sigma=1.0,
+        torque_limit=None,
+        nonlinearity: Nonlinearity | None = None,
+        subtask: SubTask | None = None,
+        singularity: SingularityPolicy | None = None,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise ConfigurationError(f"Controller needs a Robot, got {type(robot).__name__}; build one with Robot.load(...)")
+        self.robot = robot
+        n, m = robot.dof, robot.task_dim
+        self.phi = _per_entry(phi, m, "phi (Phi)", "task axis")
+        self.lam = _per_entry(lam, m, "lam (Lambda)", "task axis")
+        self.sigma = _per_entry(sigma, n, "sigma (Sigma)", "joint")
+        if torque_limit is None:
+            limits = robot.effort_limits
+            if not np.all(np.isfinite(limits)) or np.any(limits <= 0):
+                raise ConfigurationError(
+                    f"robot '{robot.name}': the URDF effort limits {limits} are not all positive; "
+                    "pass torque_limit=<scalar or per-joint list> [N m]"
+                )
+        else:
+            limits = _per_entry(torque_limit, n, "torque_limit (B) [N m]", "joint")
+        self.saturation = Saturation(limits)
+        self.nonlinearity = nonlinearity or Atan(1.0)
+        if not isinstance(self.nonlinearity, Nonlinearity):
+            raise ConfigurationError("nonlinearity must be a Nonlinearity (e.g. Atan(b)) or a CustomNonlinearity")
+        self.subtask = subtask or NoSubTask(n)
+        if self.subtask.dof != n:
+            raise ConfigurationError(f"the sub-task is for {self.subtask.dof} joints, robot '{robot.name}' has {n}")
+        self.singularity = singularity or SingularityPolicy()
+        (H, c), self._python_subtasks = self._split_subtask(self.subtask)
+        self._user_p = not isinstance(self.nonlinearity, Atan)
+        b = np.full(m, self.nonlinearity.b if isinstance(self.nonlinearity, Atan) else 1.0)
+        self._cfg = config_vector(
+            robot.rows, self.phi, self.lam, b, self.sigma, limits, H, c, self._user_p,
+            self.singularity.max_damping**2, self.singularity.threshold**2,
+        )
+        self._layout = output_layout(n, m)
+        self._out = np.zeros(self._layout["size"])
+        self._psi_extra = np.zeros((n + 1, n))
+        self._user_values = np.zeros((2, m))
+        self._zero_task = np.zeros(m)
+        self._shape_q, self._shape_v, self._shape_x = (robot.model.nq,), (n,), (m,)
+        self._manip_index = self._layout["manipulability"]
+        self.step = ControlStep(self._out, self._layout)
+        self._warned_singular = False
+        self._check_gravity_bound()
+
+    @staticmethod
+    def _split_subtask(subtask: SubTask):
+        if isinstance(subtask, SubTaskSum):
+            return subtask.split()
+        form = subtask.quadratic_form()
+        if form is not None:
+            return form, []
+        return (np.zeros((subtask.dof, subtask.dof)), np.zeros(subtask.dof)), [(1.0, subtask)]
+
+    def _check_gravity_bound(self) -> None:
+        from .metrics import max_gravity_torque
+
+        omega = max_gravity_torque(self.robot)
+        low = np.flatnonzero(omega >= self.saturation.limits)
+        if low.size:
+            names = [self.robot.joint_names[i] for i in low]
+            warnings.warn(
+                f"robot '{self.robot.name}': torque bound B {self.saturation.limits[low]} N m is not above the "
+                f"largest gravity torque {np.round(omega[low], 3)} N m of joints {names}; the paper's "
+                "condition Omega < B fails and the arm may not hold itself up: raise torque_limit",
+                GravityBoundWarning,
+                stacklevel=3,
+            )
+
+    @property
+    def torque_limit(self) -> np.ndarray:
+        """B [N m]."""
+        return self.saturation.limits
+
+    def compute(self, q, qd, x_ref, xd_ref=None, xdd_ref=None) -> ControlStep:
+        """Commanded torque (8) and applied torque (2) for the state (q, qd) and the reference
+        (X_ref [m], Xd_ref [m/s], Xdd_ref [m/s^2]); None derivatives are zero."""
+        robot = self.robot
+        if np.shape(q) != self._shape_q or np.shape(qd) != self._shape_v:
+            robot.check_state(np.asarray(q), np.asarray(qd))
+        xd_ref = self._zero_task if xd_ref is None else xd_ref
+        xdd_ref = self._zero_task if xdd_ref is None else xdd_ref
+        if np.shape(x_ref) != self._shape_x or np.shape(xd_ref) != self._shape_x or np.shape(xdd_ref) != self._shape_x:
+            raise StateError(
+                f"robot '{robot.name}': the reference (X, Xd, Xdd) needs {self._shape_x[0]} entries each "
+                f"(task axes '{robot.task_axes}' of {list(robot.task_frames)}), got shapes "
+                f"{np.shape(x_ref)}, {np.shape(xd_ref)}, {np.shape(xdd_ref)}"
+            )
+        robot.update(q, qd)
+        if self._python_subtasks:
+            self._evaluate_python_subtasks(q)
+        if self._user_p:
+            e = robot._X - x_ref
+            self._user_values[0] = self.nonlinearity.value(e)
+            self._user_values[1] = self.nonlinearity.derivative(e)
+        control_law(
+            robot._M_upper, robot._C, robot._G, robot._J6, robot._dJ6, robot._X, q, qd,
+            x_ref, xd_ref, xdd_ref, self._psi_extra, self._user_values, self._cfg, self._out,
+        )
+        if self._out[-1] != 1.0 or self._out[self._manip_index] < self.singularity.threshold:
+            self._handle_exception(q, qd, x_ref, xd_ref, xdd_ref)
+        return self.step
+
+    def _evaluate_python_subtasks(self, q) -> None:
+        self._psi_extra[:] = 0.0
+        for weight, task in self._python_subtasks:
+            self._psi_extra[0] += weight * task.psi(q)
+            self._psi_extra[1:] += weight * task.psi_jacobian(q)
+
+    def _handle_exception(self, q, qd, x_ref, xd_ref, xdd_ref) -> None:
+        name = self.robot.name
+        state = f"q = {np.array2string(np.asarray(q), precision=4)}"
+        manip = self.step.manipulability
+        if self._out[-1] == 1.0 and self.singularity.max_damping > 0.0:  # damped, finite
+            if not self._warned_singular:
+                self._warned_singular = True
+                warnings.warn(
+                    f"robot '{name}': near-singular task Jacobian at {state} (manipulability {manip:.2e} < "
+                    f"{self.singularity.threshold:.1e}); damping J J^T with mu^2 = {self.step.damping:.2e}",
+                    SingularityWarning,
+                    stacklevel=3,
+                )
+            return
+        for label, vec in (("q", q), ("qd", qd), ("x_ref", x_ref), ("xd_ref", xd_ref), ("xdd_ref", xdd_ref)):
+            if not np.all(np.isfinite(vec)):
+                raise StateError(f"robot '{name}': {label} has non-finite entries: {np.asarray(vec)}")
+        if self.singularity.max_damping == 0.0 or manip < self.singularity.threshold:
+            raise SingularityError(
+                f"robot '{name}': J J^T is singular at {state} (manipulability {manip:.2e}); use a "
+                "SingularityPolicy with max_damping > 0 or keep the arm away from this pose"
+            )
+        raise StateError(f"robot '{name}': the control law produced non-finite torques at {state}")

@@ -1,0 +1,192 @@
+"""Planar serial arms of uniform slender rods as URDF (SPEC section 1), built with yourdfpy.
+
+`planar_arm_urdf` generates any such arm; `PAPER_ARMS` lists the arms of the paper's
+Section VII (SPEC sections 4 and 5) and `write_paper_urdfs` writes them to a folder.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from lxml import etree
+from yourdfpy import URDF
+from yourdfpy.urdf import (
+    Color,
+    Cylinder,
+    Geometry,
+    Inertial,
+    Joint,
+    Limit,
+    Link,
+    Material,
+    Robot,
+    Visual,
+)
+
+from .errors import ConfigurationError
+
+ROD_RADIUS = 0.01  # [m] radius used for the along-rod inertia and the visual cylinders
+WIDE_LIMIT = 2.0 * math.pi  # [rad] default joint limit for arms without stated limits
+VELOCITY_LIMIT = 10.0  # [rad/s] written to the URDF, unused by the controller
+
+PLANES = {
+    # plane: (joint axis, rpy turning a URDF cylinder (along z) onto the link's x axis,
+    #         rpy turning a disc's axis onto the joint axis)
+    "vertical": ((0.0, -1.0, 0.0), (0.0, math.pi / 2, 0.0), (math.pi / 2, 0.0, 0.0)),
+    "horizontal": ((0.0, 0.0, 1.0), (0.0, math.pi / 2, 0.0), (0.0, 0.0, 0.0)),
+}
+
+
+@dataclass(frozen=True)
+class PlanarArmSpec:
+    """A planar chain of uniform rods; q = 0 puts every link along +x (SPEC section 1)."""
+
+    name: str
+    link_lengths: tuple[float, ...]  # [m]
+    link_masses: tuple[float, ...]  # [kg]
+    plane: str  # "vertical" (x-z plane, axes 0 -1 0) or "horizontal" (x-y plane, axes 0 0 1)
+    torque_limit: float  # [N m] written as every joint's effort limit
+    joint_limits: tuple[tuple[float, float], ...] | None = None  # [rad] (lower, upper) per joint
+    color: tuple[float, float, float, float] = field(default=(0.2, 0.4, 0.8, 1.0))
+
+    def __post_init__(self) -> None:
+        n = len(self.link_lengths)
+        if n == 0 or len(self.link_masses) != n:
+            raise ConfigurationError(
+                f"arm '{self.name}': link_lengths has {n} entries and link_masses "
+                f"{len(self.link_masses)}; give one length and one mass per link"
+            )
+        if min(self.link_lengths) <= 0 or min(self.link_masses) <= 0:
+            raise ConfigurationError(f"arm '{self.name}': link lengths and masses must be > 0")
+        if self.plane not in PLANES:
+            raise ConfigurationError(
+                f"arm '{self.name}': plane '{self.plane}' is unknown; use one of {sorted(PLANES)}"
+            )
+        if self.torque_limit <= 0:
+            raise ConfigurationError(f"arm '{self.name}': torque_limit must be > 0 [N m]")
+        if self.joint_limits is not None:
+            if len(self.joint_limits) != n:
+                raise ConfigurationError(
+                    f"arm '{self.name}': joint_limits has {len(self.joint_limits)} pairs for {n} joints"
+                )
+            for i, (lo, hi) in enumerate(self.joint_limits):
+                if not lo < hi:
+                    raise ConfigurationError(
+                        f"arm '{self.name}': joint {i + 1} limits ({lo}, {hi}) need lower < upper"
+                    )
+
+
+def _origin(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """Homogeneous transform of a URDF origin (xyz, rpy with R = Rz(y) Ry(p) Rx(r))."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    T = np.eye(4)
+    T[:3, :3] = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+    T[:3, 3] = xyz
+    return T
+
+
+def rod_inertia(mass: float, length: float) -> np.ndarray:
+    """Inertia [kg m^2] of a uniform rod along x about its centre: m l^2/12 transverse."""
+    transverse = mass * length**2 / 12.0
+    axial = mass * ROD_RADIUS**2 / 2.0
+    return np.diag([axial, transverse, transverse])
+
+
+def planar_arm_urdf(spec: PlanarArmSpec) -> URDF:
+    """Build the yourdfpy URDF of a planar arm: base_link, link_1..link_n, joint_1..joint_n, tip."""
+    axis, rod_rpy, disc_rpy = PLANES[spec.plane]
+    material = Material(name=f"{spec.name}_color", color=Color(rgba=np.array(spec.color)))
+    joint_material = Material(name=f"{spec.name}_joint_color", color=Color(rgba=np.array([0.15, 0.15, 0.15, 1.0])))
+    links = [Link(name="base_link")]
+    joints = []
+    parent, offset = "base_link", 0.0
+    for i, (length, mass) in enumerate(zip(spec.link_lengths, spec.link_masses), start=1):
+        lower, upper = spec.joint_limits[i - 1] if spec.joint_limits else (-WIDE_LIMIT, WIDE_LIMIT)
+        link = f"link_{i}"
+        links.append(
+            Link(
+                name=link,
+                inertial=Inertial(origin=_origin((length / 2, 0.0, 0.0)), mass=mass, inertia=rod_inertia(mass, length)),
+                visuals=[
+                    Visual(
+                        name=f"{link}_rod",
+                        origin=_origin((length / 2, 0.0, 0.0), rod_rpy),
+                        geometry=Geometry(cylinder=Cylinder(radius=ROD_RADIUS, length=length)),
+                        material=material,
+                    ),
+                    Visual(
+                        name=f"{link}_joint_disc",
+                        origin=_origin(rpy=disc_rpy),
+                        geometry=Geometry(cylinder=Cylinder(radius=2.0 * ROD_RADIUS, length=3.0 * ROD_RADIUS)),
+                        material=joint_material,
+                    ),
+                ],
+            )
+        )
+        joints.append(
+            Joint(
+                name=f"joint_{i}",
+                type="revolute",
+                parent=parent,
+                child=link,
+                origin=_origin((offset, 0.0, 0.0)),
+                axis=np.array(axis),
+                limit=Limit(effort=spec.torque_limit, velocity=VELOCITY_LIMIT, lower=lower, upper=upper),
+            )
+        )
+        parent, offset = link, length
+    links.append(Link(name="tip"))
+    joints.append(Joint(name="tip_joint", type="fixed", parent=parent, child="tip", origin=_origin((offset, 0.0, 0.0))))
+    robot = Robot(name=spec.name, links=links, joints=joints, materials=[material, joint_material])
+    return URDF(robot=robot, build_scene_graph=False, load_meshes=False)
+
+
+def planar_arm_urdf_string(spec: PlanarArmSpec) -> str:
+    """The URDF text of `planar_arm_urdf(spec)`, indented (yourdfpy's writer, lxml's printer)."""
+    tree = planar_arm_urdf(spec).write_xml()
+    return etree.tostring(tree, xml_declaration=True, encoding="utf-8", pretty_print=True).decode()
+
+
+LEADER_COLORS = ((0.85, 0.33, 0.10, 1.0), (0.93, 0.69, 0.13, 1.0), (0.47, 0.67, 0.19, 1.0))
+FOLLOWER_COLOR = (0.0, 0.45, 0.74, 1.0)
+SIM_TORQUE_LIMIT = 20.0  # [N m] SPEC section 4
+EXP_FOLLOWER_TORQUE_LIMIT = 0.5  # [N m] SPEC section 5
+
+PAPER_ARMS: tuple[PlanarArmSpec, ...] = (
+    PlanarArmSpec("sim_leader_1", (0.4,) * 3, (0.35,) * 3, "vertical", SIM_TORQUE_LIMIT, color=LEADER_COLORS[0]),
+    PlanarArmSpec("sim_leader_2", (0.45,) * 3, (0.40,) * 3, "vertical", SIM_TORQUE_LIMIT, color=LEADER_COLORS[1]),
+    PlanarArmSpec("sim_leader_3", (0.42,) * 3, (0.37,) * 3, "vertical", SIM_TORQUE_LIMIT, color=LEADER_COLORS[2]),
+    PlanarArmSpec("sim_follower", (0.5,) * 3, (0.42,) * 3, "vertical", SIM_TORQUE_LIMIT, color=FOLLOWER_COLOR),
+    PlanarArmSpec("exp_leader_1", (0.4,) * 3, (0.35,) * 3, "vertical", SIM_TORQUE_LIMIT, color=LEADER_COLORS[0]),
+    PlanarArmSpec("exp_leader_2", (0.37,) * 3, (0.32,) * 3, "vertical", SIM_TORQUE_LIMIT, color=LEADER_COLORS[1]),
+    PlanarArmSpec("exp_leader_3", (0.35,) * 3, (0.30,) * 3, "vertical", SIM_TORQUE_LIMIT, color=LEADER_COLORS[2]),
+    PlanarArmSpec(
+        "exp_follower",  # PHANToM 1.5A + Quanser rehabilitation robot; masses assumed (SPEC section 5)
+        (0.254, 0.140, 0.210, 0.170),
+        (0.30, 0.20, 0.10, 0.08),
+        "horizontal",
+        EXP_FOLLOWER_TORQUE_LIMIT,
+        joint_limits=((-0.95, 1.57), (0.0, 2.53), (-0.95, 2.0), (-0.34, 1.39)),
+        color=FOLLOWER_COLOR,
+    ),
+)
+
+
+def write_paper_urdfs(directory: str | Path) -> list[Path]:
+    """Write every arm of `PAPER_ARMS` as `<directory>/<name>.urdf`; return the paths."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for spec in PAPER_ARMS:
+        path = directory / f"{spec.name}.urdf"
+        path.write_text(planar_arm_urdf_string(spec))
+        paths.append(path)
+    return paths

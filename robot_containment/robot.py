@@ -1,0 +1,469 @@
+"""`Robot`: a Pinocchio model prepared for task-space control (SPEC section 1).
+
+A robot is a Pinocchio model of an arm (from a URDF file, a URDF string or an
+`example_robot_data` name), one or more *task frames* and a *task-space selection* of
+world-frame coordinates of those frames' positions. For a state (q, qd) it gives the task
+position X, the task Jacobian J and its time derivative Jdot (rows of the frames' linear
+LOCAL_WORLD_ALIGNED Jacobians), M (CRBA), the Christoffel Coriolis matrix C, G, and the
+forward dynamics (ABA). All rigid-body terms come from Pinocchio.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import MeshNotFoundError, ModelError, StateError, TaskFrameError
+
+AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+CONTROLLABLE_JOINTS = {
+    "JointModelRX": "revolute",
+    "JointModelRY": "revolute",
+    "JointModelRZ": "revolute",
+    "JointModelRevoluteUnaligned": "revolute",
+    "JointModelPX": "prismatic",
+    "JointModelPY": "prismatic",
+    "JointModelPZ": "prismatic",
+    "JointModelPrismaticUnaligned": "prismatic",
+}
+
+
+def _shipped_urdf_dir() -> Path:
+    """The folder of the paper's URDF files: `urdf/` of a source checkout (editable install),
+    else the copy installed as package data `robot_containment.urdf`."""
+    checkout = Path(__file__).resolve().parent.parent / "urdf"
+    if checkout.is_dir():
+        return checkout
+    from importlib.resources import files
+
+    return Path(str(files("robot_containment.urdf")))
+
+
+def as_se3(placement) -> pin.SE3:
+    """A base placement as `pin.SE3` from an SE3, a 4x4 matrix, or a dict {xyz, rpy}."""
+    if placement is None:
+        return pin.SE3.Identity()
+    if isinstance(placement, pin.SE3):
+        return placement.copy()
+    if isinstance(placement, dict):
+        unknown = set(placement) - {"xyz", "rpy"}
+        if unknown:
+            raise ModelError(f"base placement keys {sorted(unknown)} are unknown; use 'xyz' [m] and 'rpy' [rad]")
+        xyz = np.asarray(placement.get("xyz", (0.0, 0.0, 0.0)), dtype=float)
+        rpy = np.asarray(placement.get("rpy", (0.0, 0.0, 0.0)), dtype=float)
+        if xyz.shape != (3,) or rpy.shape != (3,):
+            raise ModelError("base placement 'xyz' and 'rpy' need 3 numbers each")
+        return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
+    matrix = np.asarray(placement, dtype=float)
+    if matrix.shape != (4, 4):
+        raise ModelError(
+            f"base placement of shape {matrix.shape} is not understood; give a pinocchio.SE3, "
+            "a 4x4 homogeneous matrix or a dict {'xyz': [...], 'rpy': [...]}"
+        )
+    return pin.SE3(matrix)
+
+
+def _mesh_search_dirs(package_dirs: Sequence[str | Path]) -> list[Path]:
+    dirs = [Path(p) for p in package_dirs]
+    dirs += [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
+    return dirs
+
+
+def check_meshes(urdf_xml: str, base_dir: Path, package_dirs: Sequence[str | Path]) -> None:
+    """Raise `MeshNotFoundError` naming the paths tried for the first mesh that does not resolve."""
+    root = ET.fromstring(urdf_xml)
+    for mesh in root.iter("mesh"):
+        filename = mesh.get("filename", "")
+        if filename.startswith("package://"):
+            relative = filename[len("package://"):]
+            candidates = []
+            for d in _mesh_search_dirs(package_dirs):
+                candidates += [d / relative, d / relative.split("/", 1)[-1]]
+        elif filename.startswith("file://"):
+            candidates = [Path(filename[len("file://"):])]
+        else:
+            candidates = [base_dir / filename]
+        if not any(c.is_file() for c in candidates):
+            tried = ", ".join(str(c) for c in candidates) or "(no package folder given)"
+            raise MeshNotFoundError(
+                f"mesh '{filename}' cannot be resolved; tried: {tried}. Pass package_dirs=[folder "
+                "that holds the package] (or set ROS_PACKAGE_PATH), or load_geometry=False if you "
+                "do not need the viewer"
+            )
+
+
+@dataclass
+class _Geometry:
+    visual: pin.GeometryModel
+    collision: pin.GeometryModel | None
+
+
+class Robot:
+    """A Pinocchio arm with task frame(s) and a task-space selection.
+
+    Build it with `Robot.load` (file path, URDF string or example_robot_data name),
+    `Robot.from_urdf`, `Robot.from_urdf_string` or `Robot.from_example_robot_data`.
+
+    `update(q, qd)` evaluates every rigid-body term for one state, each Pinocchio algorithm
+    once; the properties `X`, `J`, `Jdot`, `M`, `C`, `G` then describe that state.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        task_frame: str | Sequence[str],
+        task_axes: str = "xyz",
+        *,
+        name: str | None = None,
+        visual_model: pin.GeometryModel | None = None,
+        base_placement=None,
+    ) -> None:
+        self.name = name or model.name
+        self._check_joints(model)
+        self.base_placement = as_se3(base_placement)
+        self.model = model
+        self.visual_model = visual_model
+        self._apply_base_placement()
+        frames = [task_frame] if isinstance(task_frame, str) else list(task_frame)
+        if not frames:
+            raise TaskFrameError(f"robot '{self.name}': give at least one task frame")
+        self.task_frames = tuple(frames)
+        self.frame_ids = tuple(self._frame_id(f) for f in frames)
+        self.task_axes = self._check_axes(task_axes)
+        self.rows = np.array(
+            [6 * k + AXIS_INDEX[a] for k in range(len(frames)) for a in self.task_axes], dtype=np.int64
+        )
+        self.data = model.createData()
+        self.plant_data = model.createData()
+        n = model.nv
+        self._J6 = np.zeros((6 * len(frames), n))
+        self._dJ6 = np.zeros((6 * len(frames), n))
+        self._X = np.zeros(self.task_dim)
+        # Views on Pinocchio's own buffers: they are refreshed in place by each algorithm.
+        self._M_upper = self.data.M
+        self._C = self.data.C
+        self._G = self.data.g
+
+    # ---------------------------------------------------------------- loading
+    @classmethod
+    def load(cls, source: str | Path, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs) -> "Robot":
+        """Load from a URDF path, a URDF string (starts with '<') or an example_robot_data name."""
+        text = str(source)
+        if text.lstrip().startswith("<"):
+            return cls.from_urdf_string(text, task_frame, task_axes, **kwargs)
+        path = Path(text)
+        if path.suffix.lower() in (".urdf", ".xml") or path.exists() or os.sep in text:
+            return cls.from_urdf(path, task_frame, task_axes, **kwargs)
+        return cls.from_example_robot_data(text, task_frame, task_axes, **kwargs)
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        task_frame: str | Sequence[str],
+        task_axes: str = "xyz",
+        *,
+        package_dirs: Sequence[str | Path] = (),
+        locked_joints: Sequence[str] = (),
+        load_geometry: bool = True,
+        **kwargs,
+    ) -> "Robot":
+        """Load a URDF file; meshes resolve against `package_dirs`, ROS_PACKAGE_PATH and the file's folder."""
+        path = Path(path)
+        if not path.is_file():
+            shipped = _shipped_urdf_dir() / path.name
+            hint = f" A shipped model of that name exists: {shipped}." if shipped.is_file() else ""
+            raise ModelError(f"URDF file '{path}' does not exist; check the path.{hint}")
+        xml = path.read_text()
+        return cls._from_xml(
+            xml, str(path), path.parent, task_frame, task_axes, package_dirs, locked_joints, load_geometry, **kwargs
+        )
+
+    @classmethod
+    def from_urdf_string(
+        cls,
+        xml: str,
+        task_frame: str | Sequence[str],
+        task_axes: str = "xyz",
+        *,
+        package_dirs: Sequence[str | Path] = (),
+        locked_joints: Sequence[str] = (),
+        load_geometry: bool = True,
+        **kwargs,
+    ) -> "Robot":
+        """Load a URDF given as text; relative mesh paths resolve against the working folder."""
+        return cls._from_xml(
+            xml, "<URDF string>", Path.cwd(), task_frame, task_axes, package_dirs, locked_joints, load_geometry, **kwargs
+        )
+
+    @classmethod
+    def from_example_robot_data(
+        cls,
+        robot_name: str,
+        task_frame: str | Sequence[str],
+        task_axes: str = "xyz",
+        *,
+        locked_joints: Sequence[str] = (),
+        load_geometry: bool = True,
+        **kwargs,
+    ) -> "Robot":
+        """Load a model shipped by example_robot_data (e.g. 'panda', 'ur5'); meshes are local files."""
+        import example_robot_data as erd
+
+        try:
+            wrapper = erd.load(robot_name)
+        except Exception as exc:  # erd raises ValueError or ImportError depending on the version
+            raise ModelError(
+                f"'{robot_name}' is neither a URDF file nor an example_robot_data robot ({exc}); "
+                "give a path to a .urdf file or a name from example_robot_data.robots_loader.ROBOTS"
+            ) from exc
+        model, visual = wrapper.model, (wrapper.visual_model if load_geometry else None)
+        model, visual = cls._lock(model, visual, locked_joints, robot_name)
+        kwargs.setdefault("name", robot_name)
+        return cls(model, task_frame, task_axes, visual_model=visual, **kwargs)
+
+    @classmethod
+    def _from_xml(
+        cls, xml, source, base_dir, task_frame, task_axes, package_dirs, locked_joints, load_geometry, **kwargs
+    ) -> "Robot":
+        try:
+            ET.fromstring(xml)
+        except ET.ParseError as exc:
+            raise ModelError(f"{source} is not well-formed XML ({exc}); fix the URDF") from exc
+        try:
+            model = pin.buildModelFromXML(xml)
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on bad URDF content
+            raise ModelError(f"{source} is not a valid URDF: {exc}") from exc
+        visual = None
+        if load_geometry:
+            check_meshes(xml, base_dir, package_dirs)
+            dirs = [str(d) for d in _mesh_search_dirs(package_dirs)] + [str(base_dir)]
+            visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
+        model, visual = cls._lock(model, visual, locked_joints, source)
+        return cls(model, task_frame, task_axes, visual_model=visual, **kwargs)
+
+    @staticmethod
+    def _lock(model, visual, locked_joints, source):
+        if not locked_joints:
+            return model, visual
+        ids = []
+        for joint in locked_joints:
+            if not model.existJointName(joint):
+                names = [n for n in model.names if n != "universe"]
+                raise ModelError(f"{source}: cannot lock joint '{joint}': no such joint; joints are {names}")
+            ids.append(model.getJointId(joint))
+        q_ref = pin.neutral(model)
+        if visual is None:
+            return pin.buildReducedModel(model, ids, q_ref), None
+        reduced, (reduced_visual,) = pin.buildReducedModel(model, [visual], ids, q_ref)
+        return reduced, reduced_visual
+
+    # ----------------------------------------------------------- validation
+    def _check_joints(self, model: pin.Model) -> None:
+        for j in range(1, model.njoints):
+            kind = model.joints[j].shortname()
+            if kind not in CONTROLLABLE_JOINTS:
+                hint = (
+                    "a floating base cannot be controlled by this fixed-base law; fix the base"
+                    if "FreeFlyer" in kind
+                    else "use 'revolute' joints with limits (URDF 'continuous' joints become two "
+                    "coordinates in Pinocchio) or lock the joint with locked_joints=[...]"
+                )
+                raise ModelError(
+                    f"robot '{self.name}': joint '{model.names[j]}' is of type {kind}, which the "
+                    f"controller cannot handle; {hint}"
+                )
+
+    def _frame_id(self, frame: str) -> int:
+        if not self.model.existFrame(frame):
+            names = [f.name for f in self.model.frames]
+            raise TaskFrameError(
+                f"robot '{self.name}': task frame '{frame}' does not exist; available frames: {names}"
+            )
+        return self.model.getFrameId(frame)
+
+    def _check_axes(self, task_axes: str) -> str:
+        axes = task_axes.lower()
+        if not axes or any(a not in AXIS_INDEX for a in axes) or len(set(axes)) != len(axes):
+            raise TaskFrameError(
+                f"robot '{self.name}': task_axes '{task_axes}' is not a selection of world axes; "
+                "use e.g. 'xz' (vertical planar arm), 'xy' (horizontal planar arm) or 'xyz'"
+            )
+        q = pin.neutral(self.model)
+        q = q + 0.3 * np.arange(1, self.model.nq + 1) / self.model.nq  # a generic configuration
+        data = self.model.createData()
+        pin.computeJointJacobians(self.model, data, q)
+        pin.updateFramePlacements(self.model, data)
+        for frame in self.frame_ids:
+            J = pin.getFrameJacobian(self.model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+            for a in axes:
+                if np.abs(J[AXIS_INDEX[a]]).max() < 1e-12:
+                    moving = [b for b in "xyz" if np.abs(J[AXIS_INDEX[b]]).max() >= 1e-12]
+                    raise TaskFrameError(
+                        f"robot '{self.name}': the task frame cannot move along world {a} "
+                        f"(its Jacobian row is zero), so task_axes '{task_axes}' does not match the "
+                        f"arm; it moves along {''.join(moving)}: choose task axes among those"
+                    )
+        total = len(axes) * len(self.frame_ids)
+        if total > self.model.nv:
+            raise TaskFrameError(
+                f"robot '{self.name}': task dimension {total} exceeds its {self.model.nv} joints; "
+                "select fewer task axes"
+            )
+        return axes
+
+    def _apply_base_placement(self) -> None:
+        base = self.base_placement
+        if base.isIdentity():
+            return
+        for j in range(1, self.model.njoints):
+            if self.model.parents[j] == 0:
+                self.model.jointPlacements[j] = base * self.model.jointPlacements[j]
+        for i, frame in enumerate(self.model.frames):
+            if frame.parentJoint == 0:
+                frame.placement = base * frame.placement
+                self.model.frames[i] = frame
+        if self.visual_model is not None:
+            for i, obj in enumerate(self.visual_model.geometryObjects):
+                if obj.parentJoint == 0:
+                    obj.placement = base * obj.placement
+                    self.visual_model.geometryObjects[i] = obj
+
+    def check_state(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Raise `StateError` if q (or qd) has the wrong size or a non-finite entry."""
+        for label, vec, size in (("q", q, self.model.nq), ("qd", qd, self.model.nv)):
+            if vec is None:
+                continue
+            arr = np.asarray(vec)
+            if arr.shape != (size,):
+                raise StateError(
+                    f"robot '{self.name}': {label} has shape {arr.shape}, expected ({size},) "
+                    f"(joints {self.joint_names})"
+                )
+            if not np.all(np.isfinite(arr)):
+                raise StateError(f"robot '{self.name}': {label} has non-finite entries: {arr}")
+
+    # ------------------------------------------------------------ properties
+    @property
+    def dof(self) -> int:
+        """Number of joints (nv)."""
+        return self.model.nv
+
+    @property
+    def task_dim(self) -> int:
+        """Task-space dimension epsilon."""
+        return len(self.task_axes) * len(self.frame_ids)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [n for n in self.model.names][1:]
+
+    @property
+    def lower_limits(self) -> np.ndarray:
+        """Joint position lower limits [rad] from the URDF."""
+        return self.model.lowerPositionLimit.copy()
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        """Joint position upper limits [rad] from the URDF."""
+        return self.model.upperPositionLimit.copy()
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Joint effort limits [N m] from the URDF."""
+        return self.model.effortLimit.copy()
+
+    def neutral(self) -> np.ndarray:
+        return pin.neutral(self.model)
+
+    # --------------------------------------------------------------- compute
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Evaluate every rigid-body term at (q, qd), each Pinocchio algorithm once.
+
+        Order matters: `computeCoriolisMatrix` runs last, so the joint Jacobians and their
+        time variation in `data` are those of (q, qd) when the frame getters read them.
+        """
+        m, d = self.model, self.data
+        pin.crba(m, d, q)
+        pin.computeGeneralizedGravity(m, d, q)
+        pin.computeCoriolisMatrix(m, d, q, qd)
+        if len(self.frame_ids) == 1:
+            fid = self.frame_ids[0]
+            self._J6 = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            self._dJ6 = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            self._X[:] = pin.updateFramePlacement(m, d, fid).translation[self.rows]
+            return
+        k = len(self.task_axes)
+        for i, fid in enumerate(self.frame_ids):
+            self._J6[6 * i : 6 * i + 6] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            self._dJ6[6 * i : 6 * i + 6] = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            self._X[k * i : k * i + k] = pin.updateFramePlacement(m, d, fid).translation[self.rows[k * i : k * i + k] - 6 * i]
+
+    @property
+    def X(self) -> np.ndarray:
+        """Task position [m] at the last `update`."""
+        return self._X.copy()
+
+    @property
+    def J(self) -> np.ndarray:
+        """Task Jacobian (selected rows of the linear LOCAL_WORLD_ALIGNED frame Jacobians)."""
+        return self._J6[self.rows]
+
+    @property
+    def Jdot(self) -> np.ndarray:
+        """Time derivative of `J` along qd (getFrameJacobianTimeVariation)."""
+        return self._dJ6[self.rows]
+
+    @property
+    def M(self) -> np.ndarray:
+        """Joint-space inertia matrix (CRBA fills the upper triangle; this is symmetric)."""
+        upper = np.triu(self._M_upper)
+        return upper + np.triu(upper, 1).T
+
+    @property
+    def C(self) -> np.ndarray:
+        """Coriolis matrix in Christoffel form (Mdot - 2C skew-symmetric)."""
+        return self._C.copy()
+
+    @property
+    def G(self) -> np.ndarray:
+        """Generalized gravity torque [N m]."""
+        return self._G.copy()
+
+    def task_position(self, q: np.ndarray) -> np.ndarray:
+        """X = h(q) (eq. 3) for a configuration, without touching the `update` buffers."""
+        d = self.model.createData()
+        pin.framesForwardKinematics(self.model, d, q)
+        return np.concatenate([d.oMf[f].translation[[AXIS_INDEX[a] for a in self.task_axes]] for f in self.frame_ids])
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """qdd from M qdd + C qd + G = tau (eq. 1) by Pinocchio ABA, on the plant's own data."""
+        return pin.aba(self.model, self.plant_data, q, qd, tau)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q) [N m] on the plant's data (does not touch the `update` buffers)."""
+        return pin.computeGeneralizedGravity(self.model, self.plant_data, q).copy()
+
+    def __repr__(self) -> str:
+        return (
+            f"Robot('{self.name}', dof={self.dof}, task_frames={list(self.task_frames)}, "
+            f"task_axes='{self.task_axes}')"
+        )
+
+
+def paper_robot(name: str, **kwargs) -> Robot:
+    """One of the paper's arms from the shipped `urdf/<name>.urdf` (task frame `tip`)."""
+    from .models import PAPER_ARMS
+
+    spec = {s.name: s for s in PAPER_ARMS}.get(name)
+    if spec is None:
+        raise ModelError(f"'{name}' is not a paper arm; choose one of {[s.name for s in PAPER_ARMS]}")
+    axes = "xz" if spec.plane == "vertical" else "xy"
+    return Robot.from_urdf(_shipped_urdf_dir() / f"{name}.urdf", "tip", axes, **kwargs)
+

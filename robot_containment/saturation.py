@@ -1,0 +1,31 @@
+"""The actuator saturation S of eq. (2): each joint clipped to [-B_i, B_i]."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ConfigurationError
+
+
+class Saturation:
+    """S(tau)_i = B_i if tau_i > B_i, -B_i if tau_i < -B_i, else tau_i (eq. 2).
+
+    `limits` [N m] holds one positive, finite B_i per joint.
+    """
+
+    def __init__(self, limits: np.ndarray) -> None:
+        limits = np.asarray(limits, dtype=float)
+        if limits.ndim != 1 or not np.all(np.isfinite(limits)) or np.any(limits <= 0):
+            raise ConfigurationError(
+                f"torque limits {limits} must be one positive, finite value per joint [N m]; "
+                "pass torque_limit=<scalar or per-joint list> when the URDF has no effort limits"
+            )
+        self.limits = limits  # [N m]
+
+    def apply(self, tau: np.ndarray) -> np.ndarray:
+        """The applied torque S(tau) [N m]."""
+        return np.clip(tau, -self.limits, self.limits)
+
+    def saturated(self, tau: np.ndarray) -> np.ndarray:
+        """True where |tau_i| > B_i strictly (SPEC section 6)."""
+        return np.abs(tau) > self.limits
