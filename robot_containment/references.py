@@ -1,0 +1,197 @@
+"""Desired task-space trajectories and the follower's convex-combination weights.
+
+Every reference yields `sample(t) -> (x, xd, xdd)`: position [m], velocity [m/s] and
+acceleration [m/s^2] at time t [s]. Every weight schedule yields `sample(t) -> (a, ad, add)`,
+validated at each call (a_z >= 0, sum a_z = 1; SPEC section 2).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .errors import ConfigurationError, StateError
+
+Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _vector(value, name: str, size: int | None = None) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.ndim != 1 or (size is not None and arr.shape != (size,)) or not np.all(np.isfinite(arr)):
+        want = f"{size} finite numbers" if size is not None else "a list of finite numbers"
+        raise ConfigurationError(f"{name} = {value!r} must be {want}")
+    return arr
+
+
+class Reference:
+    """A desired trajectory X_d(t) with analytic derivatives."""
+
+    dim: int
+
+    def sample(self, t: float) -> Sample:
+        raise NotImplementedError
+
+
+class Constant(Reference):
+    """X_d(t) = point."""
+
+    def __init__(self, point: Sequence[float]):
+        self.point = _vector(point, "Constant point")
+        self.dim = len(self.point)
+        self._zero = np.zeros(self.dim)
+
+    def sample(self, t):
+        return self.point.copy(), self._zero.copy(), self._zero.copy()
+
+
+class Harmonic(Reference):
+    """x_j(t) = offset_j + amplitude_j sin(rate_j t + phase_j), per component.
+
+    The paper's (17), X_d = [c_x + r_x sin t, c_y + r_y cos t], is
+    `Harmonic(offset=c, amplitude=r, rate=1, phase=[0, pi/2])` (see `Harmonic.ellipse`).
+    """
+
+    def __init__(self, offset, amplitude, rate=1.0, phase=0.0):
+        self.offset = _vector(offset, "harmonic offset")
+        self.dim = len(self.offset)
+        self.amplitude = np.broadcast_to(_vector(amplitude, "harmonic amplitude"), (self.dim,)).copy()
+        self.rate = np.broadcast_to(_vector(rate, "harmonic rate [rad/s]"), (self.dim,)).copy()
+        self.phase = np.broadcast_to(_vector(phase, "harmonic phase [rad]"), (self.dim,)).copy()
+
+    @classmethod
+    def ellipse(cls, center, semi_axes, rate: float = 1.0) -> "Harmonic":
+        """The paper's form (17): [c_x + a sin(rate t), c_y + b cos(rate t)]."""
+        return cls(center, semi_axes, rate, [0.0, math.pi / 2])
+
+    def sample(self, t):
+        arg = self.rate * t + self.phase
+        s, c = np.sin(arg), np.cos(arg)
+        return (
+            self.offset + self.amplitude * s,
+            self.amplitude * self.rate * c,
+            -self.amplitude * self.rate**2 * s,
+        )
+
+
+class Circle(Reference):
+    """X_d(t) = center + radius [cos(rate t + phase), sin(rate t + phase)] (SPEC section 5)."""
+
+    def __init__(self, center, radius: float, rate: float = 1.0, phase: float = 0.0):
+        self.center = _vector(center, "circle center", 2)
+        if not (radius > 0 and math.isfinite(radius)):
+            raise ConfigurationError(f"circle radius = {radius} must be > 0 [m]")
+        self.radius, self.rate, self.phase, self.dim = float(radius), float(rate), float(phase), 2
+
+    def sample(self, t):
+        arg = self.rate * t + self.phase
+        u = np.array([math.cos(arg), math.sin(arg)])
+        du = np.array([-u[1], u[0]])
+        r, w = self.radius, self.rate
+        return self.center + r * u, r * w * du, -r * w * w * u
+
+
+class MinimumJerk(Reference):
+    """Rest-to-rest quintic segments through `waypoints` at `times` (held before and after)."""
+
+    def __init__(self, waypoints: Sequence[Sequence[float]], times: Sequence[float]):
+        self.points = np.asarray(waypoints, dtype=float)
+        self.times = _vector(times, "minimum-jerk times [s]")
+        if self.points.ndim != 2 or len(self.points) != len(self.times) or len(self.times) < 2:
+            raise ConfigurationError("minimum-jerk reference needs >= 2 waypoints and one time per waypoint")
+        if np.any(np.diff(self.times) <= 0):
+            raise ConfigurationError(f"minimum-jerk times {self.times} must increase strictly")
+        self.dim = self.points.shape[1]
+
+    def sample(self, t):
+        if t <= self.times[0] or t >= self.times[-1]:
+            p = self.points[0] if t <= self.times[0] else self.points[-1]
+            return p.copy(), np.zeros(self.dim), np.zeros(self.dim)
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        T = self.times[k + 1] - self.times[k]
+        s = (t - self.times[k]) / T
+        delta = self.points[k + 1] - self.points[k]
+        shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+        dshape = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
+        ddshape = (60 * s - 180 * s**2 + 120 * s**3) / T**2
+        return self.points[k] + delta * shape, delta * dshape, delta * ddshape
+
+
+class CallableReference(Reference):
+    """A user function t -> (x, xd, xdd)."""
+
+    def __init__(self, function: Callable[[float], Sample], dim: int):
+        self.function, self.dim = function, dim
+
+    def sample(self, t):
+        x, xd, xdd = (np.asarray(v, dtype=float) for v in self.function(t))
+        if x.shape != (self.dim,) or xd.shape != (self.dim,) or xdd.shape != (self.dim,):
+            raise StateError(f"reference function gave shapes {x.shape}, {xd.shape}, {xdd.shape}; expected ({self.dim},) each")
+        return x, xd, xdd
+
+
+# ------------------------------------------------------------------ weights
+WEIGHT_TOLERANCE = 1e-9
+
+
+def check_weights(a: np.ndarray, ad: np.ndarray, add: np.ndarray, t: float) -> None:
+    """Raise unless a_z >= 0 and sum a_z = 1 (and the derivatives sum to 0): the hull condition (4)."""
+    if np.any(a < -WEIGHT_TOLERANCE) or abs(a.sum() - 1.0) > WEIGHT_TOLERANCE or not np.all(np.isfinite(a)):
+        raise ConfigurationError(
+            f"weights a = {a} at t = {t} s are not a convex combination (need a_z >= 0 and sum a_z = 1, "
+            "eq. (4)); otherwise the follower's target leaves the leaders' hull"
+        )
+    if abs(ad.sum()) > WEIGHT_TOLERANCE or abs(add.sum()) > WEIGHT_TOLERANCE:
+        raise ConfigurationError(f"weight derivatives at t = {t} s must sum to 0 (sum a_z = 1 at all times)")
+
+
+class Weights:
+    """Convex-combination weights a(t) with derivatives."""
+
+    count: int
+
+    def sample(self, t: float) -> Sample:
+        raise NotImplementedError
+
+
+class ConstantWeights(Weights):
+    def __init__(self, weights: Sequence[float]):
+        self.a = _vector(weights, "weights")
+        self.count = len(self.a)
+        self._zero = np.zeros(self.count)
+        check_weights(self.a, self._zero, self._zero, 0.0)
+
+    def sample(self, t):
+        return self.a, self._zero, self._zero
+
+
+class BlendedWeights(Weights):
+    """a(t) moves from `start` to `end` between t0 and t1 along a minimum-jerk blend."""
+
+    def __init__(self, start: Sequence[float], end: Sequence[float], t0: float, t1: float):
+        self.start, self.end = _vector(start, "blend start weights"), _vector(end, "blend end weights", len(start))
+        if not t1 > t0:
+            raise ConfigurationError(f"blended weights need t1 > t0, got t0 = {t0}, t1 = {t1}")
+        zero = np.zeros(len(self.start))
+        check_weights(self.start, zero, zero, t0)
+        check_weights(self.end, zero, zero, t1)
+        self.t0, self.t1, self.count = float(t0), float(t1), len(self.start)
+        self._path = MinimumJerk([self.start, self.end], [t0, t1])
+
+    def sample(self, t):
+        return self._path.sample(t)
+
+
+class CallableWeights(Weights):
+    """A user function t -> (a, ad, add); checked at every call."""
+
+    def __init__(self, function: Callable[[float], Sample], count: int):
+        self.function, self.count = function, count
+
+    def sample(self, t):
+        a, ad, add = (np.asarray(v, dtype=float) for v in self.function(t))
+        if a.shape != (self.count,) or ad.shape != (self.count,) or add.shape != (self.count,):
+            raise ConfigurationError(f"weights function gave shapes {a.shape}, {ad.shape}, {add.shape}; expected ({self.count},)")
+        check_weights(a, ad, add, t)
+        return a, ad, add
