@@ -442,6 +442,16 @@ class Robot:
         pin.framesForwardKinematics(self.model, d, q)
         return np.concatenate([d.oMf[f].translation[[AXIS_INDEX[a] for a in self.task_axes]] for f in self.frame_ids])
 
+    def task_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """J(q) for a configuration, without touching the `update` buffers."""
+        d = self.model.createData()
+        pin.computeJointJacobians(self.model, d, q)
+        pin.updateFramePlacements(self.model, d)
+        return np.vstack([
+            pin.getFrameJacobian(self.model, d, f, pin.LOCAL_WORLD_ALIGNED)[self.rows[k * len(self.task_axes):(k + 1) * len(self.task_axes)] - 6 * k]
+            for k, f in enumerate(self.frame_ids)
+        ])
+
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qdd from M qdd + C qd + G = tau (eq. 1) by Pinocchio ABA, on the plant's own data."""
         return pin.aba(self.model, self.plant_data, q, qd, tau)
