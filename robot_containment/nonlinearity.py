@@ -60,7 +60,7 @@ class CustomNonlinearity(Nonlinearity):
     ) -> None:
         self._value, self._derivative = value, derivative
         self.bound, self.slope_bound = float(bound), float(slope_bound)
-        x = np.linspace(-20.0, 20.0, 4001)
+        x = np.linspace(-8.0, 8.0, 1601)  # beyond, bounded functions saturate in floating point
         p = np.asarray(value(x), dtype=float)
         dp = np.asarray(derivative(x), dtype=float)
         h = 1e-6
