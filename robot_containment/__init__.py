@@ -1,1 +1,52 @@
-"""Task-space position and containment control of redundant arms with bounded torques."""
+"""Task-space position and containment control of redundant arms with bounded torques.
+
+Zakerimanesh, Torabi, Hashemzadeh, Tavakoli: "Task-Space Position and Containment Control of
+Redundant Manipulators with Bounded Inputs", with the corrections of SPEC.md.
+"""
+
+from .controller import ControlStep, Controller, SingularityError, SingularityPolicy, SingularityWarning
+from .errors import (
+    ConfigurationError,
+    MeshNotFoundError,
+    ModelError,
+    RobotContainmentError,
+    ScenarioError,
+    StateError,
+    TaskFrameError,
+)
+from .nonlinearity import Atan, CustomNonlinearity, Nonlinearity
+from .references import (
+    BlendedWeights,
+    CallableReference,
+    CallableWeights,
+    Circle,
+    Constant,
+    ConstantWeights,
+    Harmonic,
+    MinimumJerk,
+    Reference,
+)
+from .robot import Robot, paper_robot
+from .saturation import Saturation
+from .subtasks import (
+    CallableSubTask,
+    JointCombinationCost,
+    JointLimitBarrierCost,
+    JointLimitCost,
+    ManipulabilityCost,
+    NoSubTask,
+    SubTask,
+    SubTaskSum,
+)
+from .team import Follower, Leader, Team
+
+__all__ = [
+    "Atan", "BlendedWeights", "CallableReference", "CallableSubTask", "CallableWeights", "Circle",
+    "ConfigurationError", "Constant", "ConstantWeights", "ControlStep", "Controller", "CustomNonlinearity",
+    "Follower", "Harmonic", "JointCombinationCost", "JointLimitBarrierCost", "JointLimitCost", "Leader",
+    "ManipulabilityCost", "MeshNotFoundError", "MinimumJerk", "ModelError", "NoSubTask", "Nonlinearity",
+    "Reference", "Robot", "RobotContainmentError", "Saturation", "ScenarioError", "SingularityError",
+    "SingularityPolicy", "SingularityWarning", "StateError", "SubTask", "SubTaskSum", "TaskFrameError",
+    "Team", "paper_robot",
+]
+__version__ = "0.1.0"
