@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigurationError, StateError
-from .law import SCALARS, config_vector, control_law, output_layout
+from .law import P_FRAME0, SCALARS, WORKSPACE_SIZE, config_vector, control_law, output_layout
 from .nonlinearity import Atan, Nonlinearity
 from .robot import Robot
 from .saturation import Saturation
@@ -82,17 +82,19 @@ class ControlStep:
         for name in ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi"):
             setattr(self, name, buffer[layout[name]])
 
-    def __getattr__(self, name: str) -> float:
-        layout = self.__dict__.get("_layout", {})
-        if name in SCALARS:
-            return float(self._buffer[layout[name]])
-        raise AttributeError(name)
-
     def copy(self) -> dict[str, np.ndarray | float]:
         """A dict of copies of every signal."""
         signals = {k: getattr(self, k).copy() for k in ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi")}
         signals.update({k: getattr(self, k) for k in SCALARS if k != "finite"})
         return signals
+
+
+def _scalar(name: str) -> property:
+    return property(lambda self: float(self._buffer[self._layout[name]]), doc=f"The scalar signal '{name}'.")
+
+
+for _name in SCALARS:
+    setattr(ControlStep, _name, _scalar(_name))
 
 
 class Controller:
@@ -157,10 +159,36 @@ class Controller:
         self._user_values = np.zeros((2, m))
         self._zero_task = np.zeros(m)
         self._shape_q, self._shape_v, self._shape_x = (robot.model.nq,), (n,), (m,)
+        self._work = np.zeros(WORKSPACE_SIZE(n, m))
+        self._ptrs = self._addresses()
         self._manip_index = self._layout["manipulability"]
         self.step = ControlStep(self._out, self._layout)
         self._warned_singular = False
         self._check_gravity_bound()
+
+    def _addresses(self) -> np.ndarray:
+        """Sizes and addresses of the buffers the kernel reads and writes (see `law.control_law`).
+
+        M and C are Pinocchio's own column-major buffers, refreshed in place by CRBA and
+        computeCoriolisMatrix; the frames' placements likewise. References are kept on `self`
+        so that every address stays valid for the controller's lifetime.
+        """
+        robot, data = self.robot, self.robot.data
+        self._frames = robot.frame_buffers()
+        buffers = [(data.M, "F"), (data.C, "F"), (data.g, "C"), (robot._X, "C"), (self._cfg, "C"), (self._out, "C"),
+                   (self._psi_extra, "C"), (self._user_values, "C"), (self._work, "C")]
+        for rotation, translation, offset in self._frames:
+            buffers += [(rotation, "F"), (translation, "C"), (offset, "C")]
+        for array, order in buffers:
+            if array.dtype != np.float64 or not array.flags[f"{order}_CONTIGUOUS"]:
+                raise ConfigurationError(
+                    f"a Pinocchio buffer has an unexpected memory layout ({array.shape}, {array.dtype}); this "
+                    "Pinocchio version is not supported by the compiled law: please report it"
+                )
+        self._buffers = buffers
+        header = [robot.dof, robot.task_dim, len(robot.frame_ids)]
+        assert len(header) + 9 == P_FRAME0
+        return np.array(header + [a.ctypes.data for a, _ in buffers], dtype=np.int64)
 
     @staticmethod
     def _split_subtask(subtask: SubTask):
@@ -193,32 +221,44 @@ class Controller:
 
     def compute(self, q, qd, x_ref, xd_ref=None, xdd_ref=None) -> ControlStep:
         """Commanded torque (8) and applied torque (2) for the state (q, qd) and the reference
-        (X_ref [m], Xd_ref [m/s], Xdd_ref [m/s^2]); None derivatives are zero."""
+        (X_ref [m], Xd_ref [m/s], Xdd_ref [m/s^2]); None derivatives are zero.
+
+        Also leaves the robot's X, J, Jdot, M, C, G at this state (one call of each algorithm).
+        """
+        q, qd = self._as_vector(q, self._shape_q, "q"), self._as_vector(qd, self._shape_v, "qd")
+        x_ref = self._as_vector(x_ref, self._shape_x, "x_ref")
+        xd_ref = self._zero_task if xd_ref is None else self._as_vector(xd_ref, self._shape_x, "xd_ref")
+        xdd_ref = self._zero_task if xdd_ref is None else self._as_vector(xdd_ref, self._shape_x, "xdd_ref")
         robot = self.robot
-        if np.shape(q) != self._shape_q or np.shape(qd) != self._shape_v:
-            robot.check_state(np.asarray(q), np.asarray(qd))
-        xd_ref = self._zero_task if xd_ref is None else xd_ref
-        xdd_ref = self._zero_task if xdd_ref is None else xdd_ref
-        if np.shape(x_ref) != self._shape_x or np.shape(xd_ref) != self._shape_x or np.shape(xdd_ref) != self._shape_x:
-            raise StateError(
-                f"robot '{robot.name}': the reference (X, Xd, Xdd) needs {self._shape_x[0]} entries each "
-                f"(task axes '{robot.task_axes}' of {list(robot.task_frames)}), got shapes "
-                f"{np.shape(x_ref)}, {np.shape(xd_ref)}, {np.shape(xdd_ref)}"
-            )
-        robot.update(q, qd)
+        robot.evaluate_terms(q, qd)
         if self._python_subtasks:
             self._evaluate_python_subtasks(q)
         if self._user_p:
-            e = robot._X - x_ref
+            e = robot.task_position(q) - x_ref
             self._user_values[0] = self.nonlinearity.value(e)
             self._user_values[1] = self.nonlinearity.derivative(e)
-        control_law(
-            robot._M_upper, robot._C, robot._G, robot._J6, robot._dJ6, robot._X, q, qd,
-            x_ref, xd_ref, xdd_ref, self._psi_extra, self._user_values, self._cfg, self._out,
-        )
-        if self._out[-1] != 1.0 or self._out[self._manip_index] < self.singularity.threshold:
+        control_law(self._ptrs, robot._J6, robot._dJ6, q, qd, x_ref, xd_ref, xdd_ref)
+        out = self._out
+        if out[-1] != 1.0 or out[self._manip_index] < self.singularity.threshold:
             self._handle_exception(q, qd, x_ref, xd_ref, xdd_ref)
         return self.step
+
+    def _as_vector(self, value, shape, label):
+        """`value` as a float64 vector of `shape`; a clear error otherwise (cheap when it already is)."""
+        if type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64:
+            return value
+        arr = np.ascontiguousarray(value, dtype=float)
+        if arr.shape != shape:
+            robot = self.robot
+            if label.startswith("x"):
+                raise StateError(
+                    f"robot '{robot.name}': the reference (X, Xd, Xdd) needs {shape[0]} entries each "
+                    f"(task axes '{robot.task_axes}' of {list(robot.task_frames)}), got {label} of shape {arr.shape}"
+                )
+            raise StateError(
+                f"robot '{robot.name}': {label} has shape {arr.shape}, expected {shape} (joints {robot.joint_names})"
+            )
+        return arr
 
     def _evaluate_python_subtasks(self, q) -> None:
         self._psi_extra[:] = 0.0

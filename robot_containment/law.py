@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 # Scalars at the end of the output vector, after the per-joint and per-axis signals.
 SCALARS = (
@@ -94,10 +96,12 @@ def _cholesky(A, L):
 
 
 @numba.njit(cache=True)
-def _determinant(A):
-    """det(A) by Gaussian elimination with partial pivoting (A is not modified)."""
+def _determinant(A, U):
+    """det(A) by Gaussian elimination with partial pivoting, in the scratch matrix U."""
     m = A.shape[0]
-    U = A.copy()
+    for r in range(m):
+        for k in range(m):
+            U[r, k] = A[r, k]
     det = 1.0
     for col in range(m):
         pivot = col
@@ -119,29 +123,67 @@ def _determinant(A):
 
 
 @numba.njit(cache=True)
-def _determinant_rate(A, Adot):
+def _determinant_rate(A, Adot, B, U):
     """d det(A)/dt = sum_i det(A with column i replaced by Adot's) (Jacobi), valid when singular."""
     m = A.shape[0]
     total = 0.0
-    B = A.copy()
+    for r in range(m):
+        for k in range(m):
+            B[r, k] = A[r, k]
     for i in range(m):
         for r in range(m):
             B[r, i] = Adot[r, i]
-        total += _determinant(B)
+        total += _determinant(B, U)
         for r in range(m):
             B[r, i] = A[r, i]
     return total
 
 
+@intrinsic
+def _pointer(typingctx, address):
+    """The int64 `address` as a float64 pointer (for views on buffers owned by Pinocchio)."""
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+# Header of the address vector built by `Controller`: sizes, then addresses.
+P_DOF, P_TASK, P_FRAMES, P_M, P_C, P_G, P_X, P_CFG, P_OUT, P_PSI, P_USER, P_WORK, P_FRAME0 = range(13)
+WORKSPACE_SIZE = lambda n, m: 2 * m * n + 2 * n + 10 * m + 5 * m * m  # noqa: E731
+
+
 @numba.njit(cache=True)
-def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_extra, user_p, cfg, out):
-    """Evaluate eq. (5)-(8) and (2) for one robot; see the module docstring and `output_layout`."""
+def control_law(ptrs, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref):
+    """Evaluate eq. (5)-(8) and (2) for one robot; see the module docstring and `output_layout`.
+
+    `ptrs` holds the sizes and the addresses of the buffers that persist between calls: M
+    (upper triangle, column-major, from CRBA), C, G and the task frames' parent placements
+    (Pinocchio's own data), X (written here), the constants, the outputs and a workspace.
+    """
+    n = ptrs[P_DOF]
+    m = ptrs[P_TASK]
+    frames = ptrs[P_FRAMES]
+    M_upper = numba.farray(_pointer(ptrs[P_M]), (n, n))
+    C = numba.farray(_pointer(ptrs[P_C]), (n, n))
+    g = numba.carray(_pointer(ptrs[P_G]), n)
+    X = numba.carray(_pointer(ptrs[P_X]), m)
+    cfg = numba.carray(_pointer(ptrs[P_CFG]), 4 * m + 3 * n + n * n + 3)
+    out = numba.carray(_pointer(ptrs[P_OUT]), 7 * n + 2 * m + 8)
+    psi_extra = numba.carray(_pointer(ptrs[P_PSI]), (n + 1, n))
+    user_p = numba.carray(_pointer(ptrs[P_USER]), (2, m))
+    work = numba.carray(_pointer(ptrs[P_WORK]), 2 * m * n + 2 * n + 10 * m + 5 * m * m)
+    _law(M_upper, C, g, X, cfg, out, psi_extra, user_p, work, ptrs, frames, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref)
+
+
+@numba.njit(cache=True)
+def _law(M_upper, C, g, X, cfg, out, psi_extra, user_p, work, ptrs, frames, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref):
     n = qd.shape[0]
     m = X.shape[0]
     o = 0
-    rows = np.empty(m, dtype=np.int64)
-    for i in range(m):
-        rows[i] = int(cfg[o + i])
+    rows = cfg[o : o + m]
     o += m
     phi_gain = cfg[o : o + m]
     o += m
@@ -161,16 +203,48 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
     mu_max2 = cfg[o + 1]
     det_threshold = cfg[o + 2]
 
-    J = np.empty((m, n))
-    Jd = np.empty((m, n))
-    for i in range(m):
-        for j in range(n):
-            J[i, j] = J6[rows[i], j]
-            Jd[i, j] = dJ6[rows[i], j]
+    w0 = 0
+    J = work[w0 : w0 + m * n].reshape((m, n))
+    w0 += m * n
+    Jd = work[w0 : w0 + m * n].reshape((m, n))
+    w0 += m * n
+    psi = work[w0 : w0 + n]
+    w0 += n
+    psid = work[w0 : w0 + n]
+    w0 += n
+    e = work[w0 : w0 + m]
+    edot = work[w0 + m : w0 + 2 * m]
+    w = work[w0 + 2 * m : w0 + 3 * m]
+    wdot = work[w0 + 3 * m : w0 + 4 * m]
+    v = work[w0 + 4 * m : w0 + 5 * m]
+    vdot = work[w0 + 5 * m : w0 + 6 * m]
+    s = work[w0 + 6 * m : w0 + 7 * m]
+    sd = work[w0 + 7 * m : w0 + 8 * m]
+    rhs = work[w0 + 8 * m : w0 + 9 * m]
+    f = work[w0 + 9 * m : w0 + 10 * m]
+    w0 += 10 * m
+    A = work[w0 : w0 + m * m].reshape((m, m))
+    Adot = work[w0 + m * m : w0 + 2 * m * m].reshape((m, m))
+    L = work[w0 + 2 * m * m : w0 + 3 * m * m].reshape((m, m))
+    U = work[w0 + 3 * m * m : w0 + 4 * m * m].reshape((m, m))
+    B = work[w0 + 4 * m * m : w0 + 5 * m * m].reshape((m, m))
 
+    # Task position X = R_parent p_local + t_parent of each task frame (Pinocchio's oMi).
+    per_frame = m // frames
+    for k in range(frames):
+        R = numba.farray(_pointer(ptrs[P_FRAME0 + 3 * k]), (3, 3))
+        t = numba.carray(_pointer(ptrs[P_FRAME0 + 3 * k + 1]), 3)
+        p = numba.carray(_pointer(ptrs[P_FRAME0 + 3 * k + 2]), 3)
+        for i in range(per_frame):
+            axis = int(rows[k * per_frame + i]) - 6 * k
+            X[k * per_frame + i] = t[axis] + R[axis, 0] * p[0] + R[axis, 1] * p[1] + R[axis, 2] * p[2]
+
+    for i in range(m):
+        r = int(rows[i])
+        for j in range(n):
+            J[i, j] = J6[r, j]
+            Jd[i, j] = dJ6[r, j]
     # Sub-task Psi = psi_extra - (H q - c) and Psidot = (dPsi/dq) qd (Section VI).
-    psi = np.empty(n)
-    psid = np.empty(n)
     for i in range(n):
         acc = psi_extra[0, i] + c[i]
         accd = 0.0
@@ -181,10 +255,6 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
         psid[i] = accd
 
     # Errors (5); w = Xd_ref - e and its derivative.
-    e = np.empty(m)
-    edot = np.empty(m)
-    w = np.empty(m)
-    wdot = np.empty(m)
     for i in range(m):
         e[i] = X[i] - x_ref[i]
         acc = 0.0
@@ -195,8 +265,6 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
         wdot[i] = xdd_ref[i] - edot[i]
 
     # A = J J^T and Adot = Jdot J^T + J Jdot^T.
-    A = np.empty((m, m))
-    Adot = np.empty((m, m))
     for i in range(m):
         for k in range(m):
             acc = 0.0
@@ -208,23 +276,20 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
             Adot[i, k] = accd
 
     # Singularity policy: mu^2 = mu_max^2 (1 - det/det_threshold) below the threshold (exact rate).
-    det = _determinant(A)
+    det = _determinant(A, U)
     manipulability = np.sqrt(max(det, 0.0))
     mu2 = 0.0
     if det < det_threshold:
         mu2 = mu_max2 * (1.0 - max(det, 0.0) / det_threshold)
         mu2_rate = 0.0
         if det > 0.0:
-            mu2_rate = -mu_max2 * _determinant_rate(A, Adot) / det_threshold
+            mu2_rate = -mu_max2 * _determinant_rate(A, Adot, B, U) / det_threshold
         for i in range(m):
             A[i, i] += mu2
             Adot[i, i] += mu2_rate
-    L = np.zeros((m, m))
     ok = _cholesky(A, L)
 
     # zeta and zetadot (6) with two solves.
-    v = np.empty(m)
-    vdot = np.empty(m)
     for i in range(m):
         acc = 0.0
         accd = 0.0
@@ -233,9 +298,9 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
             accd += Jd[i, j] * psi[j] + J[i, j] * psid[j]
         v[i] = w[i] - acc
         vdot[i] = wdot[i] - accd
-    s = np.zeros(m)
-    sd = np.zeros(m)
-    rhs = np.empty(m)
+    for i in range(m):
+        s[i] = 0.0
+        sd[i] = 0.0
     if ok:
         _cholesky_solve(L, v, s)
         for i in range(m):
@@ -270,8 +335,6 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
         psi_out[j] = psi[j]
 
     # P(e), dP/de; f = dP/de Phi P(e) + Lambda edot.
-    f = np.empty(m)
-    f_lam = np.empty(m)
     dissipation = 0.0
     potential = 0.0
     for i in range(m):
@@ -281,8 +344,7 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
         else:
             p = b[i] * np.arctan(e[i])
             dp = b[i] / (1.0 + e[i] * e[i])
-        f_lam[i] = lam[i] * edot[i]
-        f[i] = dp * phi_gain[i] * p + f_lam[i]
+        f[i] = dp * phi_gain[i] * p + lam[i] * edot[i]
         dissipation += e[i] * dp * phi_gain[i] * p + edot[i] * lam[i] * edot[i]
         potential += 0.5 * phi_gain[i] * p * p + 0.5 * lam[i] * e[i] * e[i]
         e_out[i] = e[i]
@@ -305,7 +367,7 @@ def control_law(M_upper, C, g, J6, dJ6, X, q, qd, x_ref, xd_ref, xdd_ref, psi_ex
         jl = 0.0
         for k in range(m):
             jf += J[k, i] * f[k]
-            jl += J[k, i] * f_lam[k]
+            jl += J[k, i] * lam[k] * edot[k]
         upsilon = max(upsilon, abs(inertial - jl))
         delta[i] = inertial + g[i] - jf
         tau[i] = delta[i] - sigma[i] * phi[i]

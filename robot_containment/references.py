@@ -10,11 +10,23 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+import numba
 import numpy as np
 
 from .errors import ConfigurationError, StateError
 
 Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+@numba.njit(cache=True)
+def _harmonic(t, params, out):
+    """x_j = o_j + a_j sin(w_j t + p_j) and its two derivatives; params rows: o, a, w, p."""
+    for j in range(params.shape[1]):
+        o, a, w, p = params[0, j], params[1, j], params[2, j], params[3, j]
+        s, c = math.sin(w * t + p), math.cos(w * t + p)
+        out[0, j] = o + a * s
+        out[1, j] = a * w * c
+        out[2, j] = -a * w * w * s
 
 
 def _vector(value, name: str, size: int | None = None) -> np.ndarray:
@@ -32,6 +44,10 @@ class Reference:
 
     def sample(self, t: float) -> Sample:
         raise NotImplementedError
+
+    def sample_into(self, t: float, out: np.ndarray) -> None:
+        """Write (x, xd, xdd) at t into the rows of `out` (3, dim): the simulation's hot path."""
+        out[0], out[1], out[2] = self.sample(t)
 
 
 class Constant(Reference):
@@ -59,6 +75,7 @@ class Harmonic(Reference):
         self.amplitude = np.broadcast_to(_vector(amplitude, "harmonic amplitude"), (self.dim,)).copy()
         self.rate = np.broadcast_to(_vector(rate, "harmonic rate [rad/s]"), (self.dim,)).copy()
         self.phase = np.broadcast_to(_vector(phase, "harmonic phase [rad]"), (self.dim,)).copy()
+        self._params = np.vstack([self.offset, self.amplitude, self.rate, self.phase])
 
     @classmethod
     def ellipse(cls, center, semi_axes, rate: float = 1.0) -> "Harmonic":
@@ -66,30 +83,24 @@ class Harmonic(Reference):
         return cls(center, semi_axes, rate, [0.0, math.pi / 2])
 
     def sample(self, t):
-        arg = self.rate * t + self.phase
-        s, c = np.sin(arg), np.cos(arg)
-        return (
-            self.offset + self.amplitude * s,
-            self.amplitude * self.rate * c,
-            -self.amplitude * self.rate**2 * s,
-        )
+        out = np.empty((3, self.dim))
+        _harmonic(float(t), self._params, out)
+        return out[0], out[1], out[2]
+
+    def sample_into(self, t, out):
+        _harmonic(float(t), self._params, out)
 
 
-class Circle(Reference):
-    """X_d(t) = center + radius [cos(rate t + phase), sin(rate t + phase)] (SPEC section 5)."""
+class Circle(Harmonic):
+    """X_d(t) = center + radius [cos(rate t + phase), sin(rate t + phase)] (SPEC section 5):
+    two harmonics, x with phase + pi/2 and y with phase."""
 
     def __init__(self, center, radius: float, rate: float = 1.0, phase: float = 0.0):
-        self.center = _vector(center, "circle center", 2)
+        center = _vector(center, "circle center", 2)
         if not (radius > 0 and math.isfinite(radius)):
             raise ConfigurationError(f"circle radius = {radius} must be > 0 [m]")
-        self.radius, self.rate, self.phase, self.dim = float(radius), float(rate), float(phase), 2
-
-    def sample(self, t):
-        arg = self.rate * t + self.phase
-        u = np.array([math.cos(arg), math.sin(arg)])
-        du = np.array([-u[1], u[0]])
-        r, w = self.radius, self.rate
-        return self.center + r * u, r * w * du, -r * w * w * u
+        super().__init__(center, [radius, radius], rate, [phase + math.pi / 2, phase])
+        self.center, self.radius = center, float(radius)
 
 
 class MinimumJerk(Reference):

@@ -383,11 +383,14 @@ class Robot:
         return pin.neutral(self.model)
 
     # --------------------------------------------------------------- compute
-    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """Evaluate every rigid-body term at (q, qd), each Pinocchio algorithm once.
+    def evaluate_terms(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Run CRBA, gravity and the Coriolis matrix at (q, qd), then read the task frames'
+        Jacobians and their time variation: each Pinocchio algorithm once.
 
-        Order matters: `computeCoriolisMatrix` runs last, so the joint Jacobians and their
-        time variation in `data` are those of (q, qd) when the frame getters read them.
+        Order matters: `computeCoriolisMatrix` runs last, so the joint Jacobians, their time
+        variation and the placements in `data` are those of (q, qd) when the getters read them.
+        The task position is not computed here (see `update`; the controller's kernel computes
+        it from the same placements).
         """
         m, d = self.model, self.data
         pin.crba(m, d, q)
@@ -397,13 +400,28 @@ class Robot:
             fid = self.frame_ids[0]
             self._J6 = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
             self._dJ6 = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-            self._X[:] = pin.updateFramePlacement(m, d, fid).translation[self.rows]
             return
-        k = len(self.task_axes)
         for i, fid in enumerate(self.frame_ids):
             self._J6[6 * i : 6 * i + 6] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
             self._dJ6[6 * i : 6 * i + 6] = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-            self._X[k * i : k * i + k] = pin.updateFramePlacement(m, d, fid).translation[self.rows[k * i : k * i + k] - 6 * i]
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Evaluate every rigid-body term at (q, qd); then `X`, `J`, `Jdot`, `M`, `C`, `G` describe it."""
+        self.evaluate_terms(q, qd)
+        k = len(self.task_axes)
+        for i, fid in enumerate(self.frame_ids):
+            position = pin.updateFramePlacement(self.model, self.data, fid).translation
+            self._X[k * i : k * i + k] = position[self.rows[k * i : k * i + k] - 6 * i]
+
+    def frame_buffers(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per task frame: views on its parent joint's world rotation and translation in `data`
+        (refreshed in place by Pinocchio) and the frame's constant offset in that joint."""
+        buffers = []
+        for fid in self.frame_ids:
+            frame = self.model.frames[fid]
+            placement = self.data.oMi[frame.parentJoint]
+            buffers.append((placement.rotation, placement.translation, np.array(frame.placement.translation)))
+        return buffers
 
     @property
     def X(self) -> np.ndarray:

@@ -107,10 +107,11 @@ class ClosedLoop:
         self.dissipation_index = offset + K + np.arange(K)
         self.size = offset + 2 * K
         self.layout = StateLayout(np.array(positions), np.array(velocities))
-        self.qdd = [np.zeros(m.robot.dof) for m in team.members]
-        self.references = [np.zeros((3, team.task_dim)) for _ in team.members]
         self.held: list[np.ndarray] | None = None
         self.steps = [m.controller.step for m in team.members]
+        # where each controller keeps dW/dt and the dissipation in its output buffer
+        self._rates = [(m.controller._out, m.controller._layout["storage_rate"], m.controller._layout["dissipation"])
+                       for m in team.members]
 
     def initial_state(self) -> np.ndarray:
         x = np.zeros(self.size)
@@ -124,18 +125,15 @@ class ClosedLoop:
     def derivative(self, t: float, x: np.ndarray) -> np.ndarray:
         """dx/dt with the controllers evaluated at (t, x), or the held torques if any."""
         states = self.states(x)
-        if self.held is None:
-            self.team.commands(t, states, self.qdd, self.references)
-        else:
-            self.team.held_dynamics(states, self.held, self.qdd)
+        qdds = self.team.commands(t, states) if self.held is None else self.team.held_dynamics(states, self.held)
         xdot = np.empty_like(x)
-        for (qs, vs), qdd, (q, qd), step, w, d in zip(
-            self.slices, self.qdd, states, self.steps, self.storage_index, self.dissipation_index
+        for (qs, vs), qdd, (q, qd), (out, rate, dissipation), w, d in zip(
+            self.slices, qdds, states, self._rates, self.storage_index, self.dissipation_index
         ):
             xdot[qs] = qd
             xdot[vs] = qdd
-            xdot[w] = step.storage_rate
-            xdot[d] = step.dissipation
+            xdot[w] = out[rate]
+            xdot[d] = out[dissipation]
         return xdot
 
 
@@ -162,7 +160,7 @@ def _allocate_logs(team: Team, steps: int) -> list[RobotLog]:
 
 def _log(loop: ClosedLoop, logs: list[RobotLog], k: int, x: np.ndarray, held_cmd) -> None:
     for i, (log, member, (qs, vs), step, ref) in enumerate(
-        zip(logs, loop.team.members, loop.slices, loop.steps, loop.references)
+        zip(logs, loop.team.members, loop.slices, loop.steps, loop.team.references)
     ):
         log.q[k], log.qd[k] = x[qs], x[vs]
         log.X[k] = member.robot._X

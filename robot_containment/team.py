@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numba
 import numpy as np
 
 from .controller import Controller
@@ -100,54 +101,65 @@ class Team:
                     f"follower '{self.follower.name}': {got} weights for {len(self.leaders)} leaders; give one weight per leader"
                 )
         self.task_dim = self.members[0].robot.task_dim
-        n = len(self.leaders)
-        self._XL = np.zeros((n, self.task_dim))
-        self._XdL = np.zeros((n, self.task_dim))
-        self._XddL = np.zeros((n, self.task_dim))
+        self.references = [np.zeros((3, m.robot.task_dim)) for m in self.members]
+
+    @property
+    def _use_leader_qdd(self) -> bool:
+        return self.leader_acceleration == "model"
 
     @property
     def roles(self) -> list[str]:
         return ["leader"] * len(self.leaders) + (["follower"] if self.follower else [])
 
-    def commands(self, t: float, states, qdd_out, references_out=None) -> None:
+    def commands(self, t: float, states) -> list[np.ndarray]:
         """Evaluate the controllers (leaders first) and the plant (ABA) at time t.
 
-        states         -- list of (q, qd) per member
-        qdd_out        -- list of arrays receiving each member's joint acceleration
-        references_out -- optional list of (3, task_dim) arrays receiving each reference
+        states -- list of (q, qd) per member. Returns each member's joint acceleration.
+        Each member's reference (X_ref, Xd_ref, Xdd_ref) is left in `references[k]`.
         """
+        refs = self.references
+        follower = self.follower
+        qdds = []
+        if follower is not None:
+            follower_ref = refs[-1]
+            follower_ref[:] = 0.0
+            a, ad, add = follower.weights.sample(t)
         for z, leader in enumerate(self.leaders):
             q, qd = states[z]
-            x, xd, xdd = leader.reference.sample(t)
-            tau = leader.controller.compute(q, qd, x, xd, xdd).tau_applied
-            qdd_out[z][:] = leader.robot.forward_dynamics(q, qd, tau)
-            if references_out is not None:
-                references_out[z][0], references_out[z][1], references_out[z][2] = x, xd, xdd
-            if self.follower is not None:
-                self._leader_task_state(z, leader.robot, qd, qdd_out[z])
-        if self.follower is None:
-            return
-        k = len(self.leaders)
-        a, ad, add = self.follower.weights.sample(t)
-        x = a @ self._XL
-        xd = ad @ self._XL + a @ self._XdL
-        xdd = add @ self._XL + 2.0 * (ad @ self._XdL) + a @ self._XddL
-        q, qd = states[k]
-        tau = self.follower.controller.compute(q, qd, x, xd, xdd).tau_applied
-        qdd_out[k][:] = self.follower.robot.forward_dynamics(q, qd, tau)
-        if references_out is not None:
-            references_out[k][0], references_out[k][1], references_out[k][2] = x, xd, xdd
+            ref = refs[z]
+            leader.reference.sample_into(t, ref)
+            robot = leader.controller.robot
+            tau = leader.controller.compute(q, qd, ref[0], ref[1], ref[2]).tau_applied
+            qdd = robot.forward_dynamics(q, qd, tau)
+            qdds.append(qdd)
+            if follower is not None:
+                _add_weighted_leader(robot._J6, robot._dJ6, robot.rows, robot._X, qd, qdd,
+                                     a[z], ad[z], add[z], self._use_leader_qdd, follower_ref)
+        if follower is not None:
+            q, qd = states[-1]
+            tau = follower.controller.compute(q, qd, follower_ref[0], follower_ref[1], follower_ref[2]).tau_applied
+            qdds.append(follower.controller.robot.forward_dynamics(q, qd, tau))
+        return qdds
 
-    def held_dynamics(self, states, torques, qdd_out) -> None:
+    def held_dynamics(self, states, torques) -> list[np.ndarray]:
         """The plant under torques held since the last control instant (sample-and-hold)."""
-        for member, (q, qd), tau, qdd in zip(self.members, states, torques, qdd_out):
-            qdd[:] = member.robot.forward_dynamics(q, qd, tau)
+        return [m.robot.forward_dynamics(q, qd, tau) for m, (q, qd), tau in zip(self.members, states, torques)]
 
-    def _leader_task_state(self, z: int, robot, qd: np.ndarray, qdd: np.ndarray) -> None:
-        """X_L, Xd_L = J qd, Xdd_L = J qdd + Jdot qd from the terms the leader's controller just used."""
-        J, Jd = robot._J6[robot.rows], robot._dJ6[robot.rows]
-        self._XL[z] = robot._X
-        self._XdL[z] = J @ qd
-        self._XddL[z] = Jd @ qd
-        if self.leader_acceleration == "model":
-            self._XddL[z] += J @ qdd
+
+@numba.njit(cache=True)
+def _add_weighted_leader(J6, dJ6, rows, X, qd, qdd, a, ad, add, use_qdd, ref):
+    """Add leader z's share to the follower's reference rows (X_ref, Xd_ref, Xdd_ref):
+    a X_L, ad X_L + a Xd_L, add X_L + 2 ad Xd_L + a Xdd_L, with Xd_L = J qd and
+    Xdd_L = Jdot qd (+ J qdd when the leaders' accelerations come from the model)."""
+    for i in range(X.shape[0]):
+        r = rows[i]
+        velocity = 0.0
+        acceleration = 0.0
+        for j in range(qd.shape[0]):
+            velocity += J6[r, j] * qd[j]
+            acceleration += dJ6[r, j] * qd[j]
+            if use_qdd:
+                acceleration += J6[r, j] * qdd[j]
+        ref[0, i] += a * X[i]
+        ref[1, i] += ad * X[i] + a * velocity
+        ref[2, i] += add * X[i] + 2.0 * ad * velocity + a * acceleration
