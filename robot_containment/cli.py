@@ -91,17 +91,58 @@ def _run(args: argparse.Namespace) -> int:
     print(f"{scenario.name}: {len(team.leaders)} leaders, {'1 follower' if team.follower else 'no follower'}, "
           f"{duration:g} s at dt = {dt:g} s ({integrator}{f', control every {period:g} s' if period else ''})")
     progress = ProgressBar(label=scenario.name)
-    start = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        result = simulate(team, duration, dt, integrator, period, progress=progress)
-        wall = time.perf_counter() - start
-        summary = summarize(result, team, scenario.name, wall)
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
-    write_outputs(out, result, summary, plots=not args.no_plots, title=scenario.name)
-    _print_summary(summary, out)
+    viewer = _start_viewer(args, team, scenario, duration) if args.viz else None
+    try:
+        on_step = None
+        if viewer is not None:
+            from .viewer import make_display_callback
+
+            on_step, _ = make_display_callback(viewer, dt, args.viz_fps)
+        start = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = simulate(team, duration, dt, integrator, period, progress=progress, on_step=on_step)
+            wall = time.perf_counter() - start
+            summary = summarize(result, team, scenario.name, wall)
+        for w in caught:
+            print(f"warning: {w.message}", file=sys.stderr)
+        write_outputs(out, result, summary, plots=not args.no_plots, title=scenario.name)
+        _print_summary(summary, out)
+        if viewer is not None and args.viz_rate > 0:
+            print(f"replaying in the viewer at {args.viz_rate:g}x real time: {viewer.url}")
+            viewer.play(result, rate=args.viz_rate, fps=args.viz_fps)
+        if args.html:
+            _write_html(args, team, scenario, duration, result)
+    finally:
+        if viewer is not None:
+            viewer.close()
     return 0
+
+
+def _start_viewer(args, team, scenario, duration):
+    """The live viewer, or None with a clear message when it cannot start (the run goes on)."""
+    from .viewer import ContainmentViewer, ViewerError
+
+    try:
+        viewer = ContainmentViewer(team, zmq_url=args.zmq_url, side_by_side=float(scenario.viewer.get("side_by_side", 0.0)),
+                                   duration=duration)
+    except ViewerError as exc:
+        print(f"viewer unavailable, running without it: {exc}", file=sys.stderr)
+        return None
+    print(f"viewer: open {viewer.url} in a browser")
+    viewer.display([m.q0 for m in team.members], 0.0)
+    return viewer
+
+
+def _write_html(args, team, scenario, duration, result) -> None:
+    from .viewer import ContainmentViewer, ViewerError
+
+    try:
+        with ContainmentViewer(team, side_by_side=float(scenario.viewer.get("side_by_side", 0.0)), duration=duration) as rec:
+            size = rec.write_html(result, args.html, fps=args.html_fps)
+        print(f"recorded the run as {args.html} ({size / 1e6:.1f} MB, {args.html_fps:g} frames/s)")
+    except ViewerError as exc:
+        print(f"cannot record {args.html}: {exc}", file=sys.stderr)
 
 
 def _print_summary(summary: dict, out: Path) -> None:
@@ -137,6 +178,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--control-period", type=float, help="[s] sample-and-hold control at this period (a multiple of dt)")
     run.add_argument("--out", help="output folder (default runs/<scenario>/)")
     run.add_argument("--no-plots", action="store_true", help="do not write figures/")
+    run.add_argument("--viz", action="store_true", help="show the run live in a meshcat viewer (browser)")
+    run.add_argument("--zmq-url", help="attach the viewer to a meshcat server you run (e.g. tcp://127.0.0.1:6000)")
+    run.add_argument("--viz-rate", type=float, default=1.0, help="replay speed after the run (1 = real time, 0 = no replay)")
+    run.add_argument("--viz-fps", type=float, default=25.0, help="[1/s] viewer updates per simulated second")
+    run.add_argument("--html", help="write the run as one self-contained HTML animation to this path")
+    run.add_argument("--html-fps", type=float, default=20.0, help="[1/s] frames per second of the --html animation")
     run.set_defaults(handler=_run)
     lister = sub.add_parser("list", help="list the shipped scenarios")
     lister.set_defaults(handler=_list)

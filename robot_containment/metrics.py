@@ -79,6 +79,57 @@ def hull_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     return best
 
 
+def hull_polygon(points: np.ndarray) -> list[int]:
+    """Indices of the 2-D convex hull's vertices in counter-clockwise order (monotone chain).
+    Collinear points give the two ends of the segment, coincident points a single index."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+
+    def cross(o, a, b):
+        pa, pb, po = points[a], points[b], points[o]
+        return (pa[0] - po[0]) * (pb[1] - po[1]) - (pa[1] - po[1]) * (pb[0] - po[0])
+
+    lower: list[int] = []
+    for i in order:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], i) <= 1e-15:
+            lower.pop()
+        lower.append(i)
+    upper: list[int] = []
+    for i in reversed(order):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], i) <= 1e-15:
+            upper.pop()
+        upper.append(i)
+    hull = lower[:-1] + upper[:-1]
+    if not hull or np.allclose(points[hull], points[hull[0]]):
+        return [order[0]]
+    return hull
+
+
+def hull_edges(points: np.ndarray) -> list[tuple[int, int]]:
+    """Edges (index pairs) of the convex hull of 2-D or 3-D points; degenerate hulls give a
+    polygon in their plane, a segment or nothing (a point)."""
+    points = np.asarray(points, dtype=float)
+    centred = points - points.mean(axis=0)
+    _, singular, basis = np.linalg.svd(centred, full_matrices=False)
+    rank = int(np.sum(singular > 1e-9 * max(1.0, singular.max(initial=0.0))))
+    if rank <= 2:
+        flat = centred @ basis[:2].T if points.shape[1] > 2 or rank < 2 else points
+        if flat.shape[1] < 2:
+            flat = np.column_stack([flat, np.zeros(len(flat))])
+        ring = hull_polygon(flat)
+        if len(ring) == 1:
+            return []
+        if len(ring) == 2:
+            return [(ring[0], ring[1])]
+        return [(ring[i], ring[(i + 1) % len(ring)]) for i in range(len(ring))]
+    from scipy.spatial import ConvexHull
+
+    edges = set()
+    for simplex in ConvexHull(points).simplices:
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            edges.add(tuple(sorted((int(simplex[a]), int(simplex[b])))))
+    return sorted(edges)
+
+
 def settle_time(t: np.ndarray, values: np.ndarray, tolerance: float) -> float | None:
     """The time after which values stay <= tolerance until the end (None if the last one is above)."""
     above = np.flatnonzero(values > tolerance)

@@ -10,32 +10,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .metrics import hull_polygon  # noqa: E402
 from .simulation import Result  # noqa: E402
 
 LEADER_COLORS = ("#d95319", "#edb120", "#77ac30", "#7e2f8e", "#4dbeee", "#a2142f")
 FOLLOWER_COLOR = "#0072bd"
 
 
-def _hull_polygon(points: np.ndarray) -> np.ndarray:
-    """Vertices of the 2-D convex hull in order (closed), by the monotone chain; handles segments."""
-    pts = sorted(map(tuple, np.round(points, 12)))
-    if len(pts) <= 2:
-        return np.array(pts + pts[:1])
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    hull = lower[:-1] + upper[:-1]
-    return np.array(hull + hull[:1])
+def _hull_outline(points: np.ndarray) -> np.ndarray:
+    """The closed outline of the 2-D hull of `points` (a segment or a point when degenerate)."""
+    ring = hull_polygon(points)
+    return points[ring + ring[:1]]
 
 
 def task_space_figure(result: Result, title: str, hull_times=(0.0, 2.0, 5.0, 10.0, 20.0)):
@@ -52,7 +37,7 @@ def task_space_figure(result: Result, title: str, hull_times=(0.0, 2.0, 5.0, 10.
         ax.plot(*follower.X[0, :2], "*", color=FOLLOWER_COLOR, ms=14, label=f"{follower.name} at t = 0")
     for j, time in enumerate(h for h in hull_times if h <= result.t[-1]):
         k = int(np.argmin(np.abs(result.t - time)))
-        polygon = _hull_polygon(np.array([log.X[k, :2] for log in result.leaders]))
+        polygon = _hull_outline(np.array([log.X[k, :2] for log in result.leaders]))
         ax.plot(polygon[:, 0], polygon[:, 1], ":", color="0.35", lw=1.2, label="leaders' hull" if j == 0 else None)
         if follower is not None:
             ax.plot(*follower.X[k, :2], "x", color=FOLLOWER_COLOR, ms=7)
