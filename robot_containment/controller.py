@@ -24,6 +24,9 @@ from .saturation import Saturation
 from .subtasks import NoSubTask, SubTask, SubTaskSum
 
 
+_ndarray, _float = np.ndarray, np.dtype(np.float64)
+
+
 class SingularityError(StateError):
     """J J^T is singular and the policy is to refuse rather than damp."""
 
@@ -225,10 +228,25 @@ class Controller:
 
         Also leaves the robot's X, J, Jdot, M, C, G at this state (one call of each algorithm).
         """
-        q, qd = self._as_vector(q, self._shape_q, "q"), self._as_vector(qd, self._shape_v, "qd")
-        x_ref = self._as_vector(x_ref, self._shape_x, "x_ref")
-        xd_ref = self._zero_task if xd_ref is None else self._as_vector(xd_ref, self._shape_x, "xd_ref")
-        xdd_ref = self._zero_task if xdd_ref is None else self._as_vector(xdd_ref, self._shape_x, "xdd_ref")
+        if xd_ref is None:
+            xd_ref = self._zero_task
+        if xdd_ref is None:
+            xdd_ref = self._zero_task
+        if not (type(q) is _ndarray and type(qd) is _ndarray and type(x_ref) is _ndarray
+                and type(xd_ref) is _ndarray and type(xdd_ref) is _ndarray
+                and q.shape == self._shape_q and qd.shape == self._shape_v and x_ref.shape == self._shape_x
+                and xd_ref.shape == self._shape_x and xdd_ref.shape == self._shape_x
+                and q.dtype == _float and qd.dtype == _float and x_ref.dtype == _float
+                and xd_ref.dtype == _float and xdd_ref.dtype == _float):
+            q, qd = self._as_vector(q, self._shape_q, "q"), self._as_vector(qd, self._shape_v, "qd")
+            x_ref = self._as_vector(x_ref, self._shape_x, "x_ref")
+            xd_ref = self._as_vector(xd_ref, self._shape_x, "xd_ref")
+            xdd_ref = self._as_vector(xdd_ref, self._shape_x, "xdd_ref")
+        return self.compute_validated(q, qd, x_ref, xd_ref, xdd_ref)
+
+    def compute_validated(self, q, qd, x_ref, xd_ref, xdd_ref) -> ControlStep:
+        """`compute` for inputs known to be float64 vectors of the right sizes (the simulation's
+        own buffers); non-finite values are still caught."""
         robot = self.robot
         robot.evaluate_terms(q, qd)
         if self._python_subtasks:
@@ -237,9 +255,7 @@ class Controller:
             e = robot.task_position(q) - x_ref
             self._user_values[0] = self.nonlinearity.value(e)
             self._user_values[1] = self.nonlinearity.derivative(e)
-        control_law(self._ptrs, robot._J6, robot._dJ6, q, qd, x_ref, xd_ref, xdd_ref)
-        out = self._out
-        if out[-1] != 1.0 or out[self._manip_index] < self.singularity.threshold:
+        if control_law(self._ptrs, robot._J6, robot._dJ6, q, qd, x_ref, xd_ref, xdd_ref):
             self._handle_exception(q, qd, x_ref, xd_ref, xdd_ref)
         return self.step
 

@@ -175,10 +175,10 @@ def control_law(ptrs, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref):
     psi_extra = numba.carray(_pointer(ptrs[P_PSI]), (n + 1, n))
     user_p = numba.carray(_pointer(ptrs[P_USER]), (2, m))
     work = numba.carray(_pointer(ptrs[P_WORK]), 2 * m * n + 2 * n + 10 * m + 5 * m * m)
-    _law(M_upper, C, g, X, cfg, out, psi_extra, user_p, work, ptrs, frames, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref)
+    return _law(M_upper, C, g, X, cfg, out, psi_extra, user_p, work, ptrs, frames, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _law(M_upper, C, g, X, cfg, out, psi_extra, user_p, work, ptrs, frames, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref):
     n = qd.shape[0]
     m = X.shape[0]
@@ -386,3 +386,5 @@ def _law(M_upper, C, g, X, cfg, out, psi_extra, user_p, work, ptrs, frames, J6, 
     out[sc + 5] = kinetic
     out[sc + 6] = potential
     out[sc + 7] = 1.0 if finite else 0.0
+    # 0: the exact law, finite; 1: damped or refused near a singularity, or non-finite
+    return 0 if (finite and det >= det_threshold) else 1

@@ -165,6 +165,10 @@ class Weights:
     def sample(self, t: float) -> Sample:
         raise NotImplementedError
 
+    def sample_into(self, t: float, out: np.ndarray) -> None:
+        """Write (a, ad, add) at t into the rows of `out` (3, count): the simulation's hot path."""
+        out[0], out[1], out[2] = self.sample(t)
+
 
 class ConstantWeights(Weights):
     def __init__(self, weights: Sequence[float]):
@@ -175,6 +179,9 @@ class ConstantWeights(Weights):
 
     def sample(self, t):
         return self.a, self._zero, self._zero
+
+    def sample_into(self, t, out):
+        out[0], out[1:] = self.a, 0.0
 
 
 class BlendedWeights(Weights):

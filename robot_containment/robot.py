@@ -22,6 +22,10 @@ import pinocchio as pin
 from .errors import MeshNotFoundError, ModelError, StateError, TaskFrameError
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+# The algorithms of the hot path, looked up once.
+_crba, _gravity, _coriolis, _aba = pin.crba, pin.computeGeneralizedGravity, pin.computeCoriolisMatrix, pin.aba
+_frame_jacobian, _frame_jacobian_rate = pin.getFrameJacobian, pin.getFrameJacobianTimeVariation
+_LWA = pin.LOCAL_WORLD_ALIGNED
 CONTROLLABLE_JOINTS = {
     "JointModelRX": "revolute",
     "JointModelRY": "revolute",
@@ -139,6 +143,7 @@ class Robot:
         self.rows = np.array(
             [6 * k + AXIS_INDEX[a] for k in range(len(frames)) for a in self.task_axes], dtype=np.int64
         )
+        self._single_frame = self.frame_ids[0] if len(frames) == 1 else None
         self.data = model.createData()
         self.plant_data = model.createData()
         n = model.nv
@@ -393,13 +398,13 @@ class Robot:
         it from the same placements).
         """
         m, d = self.model, self.data
-        pin.crba(m, d, q)
-        pin.computeGeneralizedGravity(m, d, q)
-        pin.computeCoriolisMatrix(m, d, q, qd)
-        if len(self.frame_ids) == 1:
-            fid = self.frame_ids[0]
-            self._J6 = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-            self._dJ6 = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        _crba(m, d, q)
+        _gravity(m, d, q)
+        _coriolis(m, d, q, qd)
+        fid = self._single_frame
+        if fid is not None:
+            self._J6 = _frame_jacobian(m, d, fid, _LWA)
+            self._dJ6 = _frame_jacobian_rate(m, d, fid, _LWA)
             return
         for i, fid in enumerate(self.frame_ids):
             self._J6[6 * i : 6 * i + 6] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -472,7 +477,7 @@ class Robot:
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qdd from M qdd + C qd + G = tau (eq. 1) by Pinocchio ABA, on the plant's own data."""
-        return pin.aba(self.model, self.plant_data, q, qd, tau)
+        return _aba(self.model, self.plant_data, q, qd, tau)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G(q) [N m] on the plant's data (does not touch the `update` buffers)."""

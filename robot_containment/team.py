@@ -18,6 +18,7 @@ import numpy as np
 from .controller import Controller
 from .errors import ConfigurationError
 from .references import Reference, Weights
+from .robot import Robot
 
 LeaderAcceleration = Literal["model", "omit"]
 
@@ -30,9 +31,17 @@ class Member:
     controller: Controller
     q0: np.ndarray
     qd0: np.ndarray | None = None
+    plant: Robot | None = None  # the simulated robot; None: the controller's own model
 
     def __post_init__(self) -> None:
         robot = self.controller.robot
+        if self.plant is None:
+            self.plant = robot
+        elif (self.plant.model.nq, self.plant.dof) != (robot.model.nq, robot.dof):
+            raise ConfigurationError(
+                f"'{self.name}': the plant has nq={self.plant.model.nq}, nv={self.plant.dof}; its controller's model "
+                f"nq={robot.model.nq}, nv={robot.dof}; give a plant of the same arm"
+            )
         self.q0 = np.asarray(self.q0, dtype=float)
         self.qd0 = np.zeros(robot.dof) if self.qd0 is None else np.asarray(self.qd0, dtype=float)
         robot.check_state(self.q0, self.qd0)
@@ -102,10 +111,14 @@ class Team:
                 )
         self.task_dim = self.members[0].robot.task_dim
         self.references = [np.zeros((3, m.robot.task_dim)) for m in self.members]
+        # per leader, the calls of the hot path looked up once
+        self._leader_calls = [
+            (leader.reference.sample_into, leader.controller.compute_validated, leader.plant.forward_dynamics,
+             leader.robot, ref, ref[0], ref[1], ref[2])
+            for leader, ref in zip(self.leaders, self.references)
+        ]
+        self._weights = np.zeros((3, len(self.leaders)))
 
-    @property
-    def _use_leader_qdd(self) -> bool:
-        return self.leader_acceleration == "model"
 
     @property
     def roles(self) -> list[str]:
@@ -114,43 +127,43 @@ class Team:
     def commands(self, t: float, states) -> list[np.ndarray]:
         """Evaluate the controllers (leaders first) and the plant (ABA) at time t.
 
-        states -- list of (q, qd) per member. Returns each member's joint acceleration.
-        Each member's reference (X_ref, Xd_ref, Xdd_ref) is left in `references[k]`.
+        states -- list of (q, qd) per member, float64 vectors. Returns each member's joint
+        acceleration; each member's reference (X_ref, Xd_ref, Xdd_ref) is left in `references[k]`.
         """
-        refs = self.references
         follower = self.follower
         qdds = []
         if follower is not None:
-            follower_ref = refs[-1]
+            follower_ref = self.references[-1]
             follower_ref[:] = 0.0
-            a, ad, add = follower.weights.sample(t)
-        for z, leader in enumerate(self.leaders):
-            q, qd = states[z]
-            ref = refs[z]
-            leader.reference.sample_into(t, ref)
-            robot = leader.controller.robot
-            tau = leader.controller.compute(q, qd, ref[0], ref[1], ref[2]).tau_applied
-            qdd = robot.forward_dynamics(q, qd, tau)
+            weights = self._weights
+            follower.weights.sample_into(t, weights)
+            use_qdd = self.leader_acceleration == "model"
+        for z, ((q, qd), (sample_into, compute, forward_dynamics, robot, ref, x, xd, xdd)) in enumerate(
+            zip(states, self._leader_calls)
+        ):
+            sample_into(t, ref)
+            tau = compute(q, qd, x, xd, xdd).tau_applied
+            qdd = forward_dynamics(q, qd, tau)
             qdds.append(qdd)
             if follower is not None:
-                _add_weighted_leader(robot._J6, robot._dJ6, robot.rows, robot._X, qd, qdd,
-                                     a[z], ad[z], add[z], self._use_leader_qdd, follower_ref)
+                _add_weighted_leader(robot._J6, robot._dJ6, robot.rows, robot._X, qd, qdd, weights, z, use_qdd, follower_ref)
         if follower is not None:
             q, qd = states[-1]
-            tau = follower.controller.compute(q, qd, follower_ref[0], follower_ref[1], follower_ref[2]).tau_applied
-            qdds.append(follower.controller.robot.forward_dynamics(q, qd, tau))
+            tau = follower.controller.compute_validated(q, qd, follower_ref[0], follower_ref[1], follower_ref[2]).tau_applied
+            qdds.append(follower.plant.forward_dynamics(q, qd, tau))
         return qdds
 
     def held_dynamics(self, states, torques) -> list[np.ndarray]:
         """The plant under torques held since the last control instant (sample-and-hold)."""
-        return [m.robot.forward_dynamics(q, qd, tau) for m, (q, qd), tau in zip(self.members, states, torques)]
+        return [m.plant.forward_dynamics(q, qd, tau) for m, (q, qd), tau in zip(self.members, states, torques)]
 
 
 @numba.njit(cache=True)
-def _add_weighted_leader(J6, dJ6, rows, X, qd, qdd, a, ad, add, use_qdd, ref):
+def _add_weighted_leader(J6, dJ6, rows, X, qd, qdd, weights, z, use_qdd, ref):
     """Add leader z's share to the follower's reference rows (X_ref, Xd_ref, Xdd_ref):
-    a X_L, ad X_L + a Xd_L, add X_L + 2 ad Xd_L + a Xdd_L, with Xd_L = J qd and
-    Xdd_L = Jdot qd (+ J qdd when the leaders' accelerations come from the model)."""
+    a X_L, ad X_L + a Xd_L, add X_L + 2 ad Xd_L + a Xdd_L, with (a, ad, add) = weights[:, z],
+    Xd_L = J qd and Xdd_L = Jdot qd (+ J qdd when the leaders' accelerations come from the model)."""
+    a, ad, add = weights[0, z], weights[1, z], weights[2, z]
     for i in range(X.shape[0]):
         r = rows[i]
         velocity = 0.0

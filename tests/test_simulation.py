@@ -78,13 +78,13 @@ def test_storage_balance_at_fine_step(scenario):
 
 def test_balance_detects_a_wrong_model():
     """The balance is sharp: a plant 5 % heavier than the controller's model breaks it."""
-    model_robot, plant_robot = paper_robot("sim_leader_1"), paper_robot("sim_leader_2")
-    ctrl = Controller(model_robot, torque_limit=20.0)
-    team = Team([Leader("L", ctrl, np.array([0.4, 0.4, -0.4]), reference=Constant([-0.5, 0.7]))])
-    good = np.abs(simulate(team, 1.0, 1e-3).balance_residual).max()
-    # swap the plant: forward dynamics from a heavier, longer arm
-    team.leaders[0].controller.robot.forward_dynamics = plant_robot.forward_dynamics
-    bad = np.abs(simulate(team, 1.0, 1e-3).balance_residual).max()
+    def run(plant):
+        ctrl = Controller(paper_robot("sim_leader_1"), torque_limit=20.0)
+        team = Team([Leader("L", ctrl, np.array([0.4, 0.4, -0.4]), plant=plant, reference=Constant([-0.5, 0.7]))])
+        return np.abs(simulate(team, 1.0, 1e-3).balance_residual).max()
+
+    good = run(None)
+    bad = run(paper_robot("sim_leader_2"))  # the plant is a heavier, longer arm than the model
     assert good < 1e-4 and bad > 100 * good, (good, bad)
 
 
