@@ -97,7 +97,7 @@ def _run(args: argparse.Namespace) -> int:
         if viewer is not None:
             from .viewer import make_display_callback
 
-            on_step, _ = make_display_callback(viewer, dt, args.viz_fps)
+            on_step = make_display_callback(viewer, dt, args.viz_fps)
         start = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

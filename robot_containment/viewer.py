@@ -367,4 +367,4 @@ def make_display_callback(viewer: ContainmentViewer, dt: float, fps: float = 25.
         if k % stride == 0:
             viewer.show_result(result, k)
 
-    return on_step, 1
+    return on_step
