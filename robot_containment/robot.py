@@ -39,14 +39,11 @@ CONTROLLABLE_JOINTS = {
 
 
 def _shipped_urdf_dir() -> Path:
-    """The folder of the paper's URDF files: `urdf/` of a source checkout (editable install),
-    else the copy installed as package data `robot_containment.urdf`."""
-    checkout = Path(__file__).resolve().parent.parent / "urdf"
-    if checkout.is_dir():
-        return checkout
-    from importlib.resources import files
-
-    return Path(str(files("robot_containment.urdf")))
+    """The folder of the paper's URDF files: installed as `robot_containment/urdf/` (package
+    data mapped from the top-level `urdf/`), or `urdf/` of a source checkout."""
+    package = Path(__file__).resolve().parent
+    installed = package / "urdf"
+    return installed if installed.is_dir() else package.parent / "urdf"
 
 
 def as_se3(placement) -> pin.SE3:
