@@ -125,7 +125,7 @@ class ClosedLoop:
     def derivative(self, t: float, x: np.ndarray) -> np.ndarray:
         """dx/dt with the controllers evaluated at (t, x), or the held torques if any."""
         states = self.states(x)
-        qdds = self.team.commands(t, states) if self.held is None else self.team.held_dynamics(states, self.held)
+        qdds = self.team.commands_validated(t, states) if self.held is None else self.team.held_dynamics(states, self.held)
         xdot = np.empty_like(x)
         for (qs, vs), qdd, (q, qd), (out, rate, dissipation), w, d in zip(
             self.slices, qdds, states, self._rates, self.storage_index, self.dissipation_index

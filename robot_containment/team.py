@@ -127,9 +127,19 @@ class Team:
     def commands(self, t: float, states) -> list[np.ndarray]:
         """Evaluate the controllers (leaders first) and the plant (ABA) at time t.
 
-        states -- list of (q, qd) per member, float64 vectors. Returns each member's joint
+        states -- list of (q, qd) per member (team order). Returns each member's joint
         acceleration; each member's reference (X_ref, Xd_ref, Xdd_ref) is left in `references[k]`.
         """
+        if len(states) != len(self.members):
+            raise ConfigurationError(f"{len(states)} states for {len(self.members)} robots {[m.name for m in self.members]}")
+        checked = []
+        for member, (q, qd) in zip(self.members, states):
+            ctrl = member.controller
+            checked.append((ctrl._as_vector(q, ctrl._shape_q, "q"), ctrl._as_vector(qd, ctrl._shape_v, "qd")))
+        return self.commands_validated(t, checked)
+
+    def commands_validated(self, t: float, states) -> list[np.ndarray]:
+        """`commands` for states known to be float64 vectors of the right sizes (the simulation's)."""
         follower = self.follower
         qdds = []
         if follower is not None:

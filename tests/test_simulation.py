@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robot_containment.controller import Controller
-from robot_containment.errors import ConfigurationError
+from robot_containment.errors import ConfigurationError, StateError
 from robot_containment.references import BlendedWeights, CallableWeights, Constant, ConstantWeights, Harmonic
 from robot_containment.robot import paper_robot
 from robot_containment.scenario import load_scenario
@@ -174,3 +174,15 @@ def test_leader_reference_harmonic_derivatives():
         np.testing.assert_allclose(x, [-0.5 + 0.15 * np.sin(t), 0.6 + 0.1 * np.cos(t)])
         np.testing.assert_allclose(xd, (ref.sample(t + h)[0] - ref.sample(t - h)[0]) / (2 * h), atol=1e-9)
         np.testing.assert_allclose(xdd, (ref.sample(t + h)[1] - ref.sample(t - h)[1]) / (2 * h), atol=1e-9)
+
+
+def test_team_commands_from_user_code_validates_states():
+    team = _paper_sim_team()
+    states = [(m.q0.tolist(), [0.0] * 3) for m in team.members]  # lists are accepted
+    qdds = team.commands(0.0, states)
+    assert len(qdds) == 4 and all(q.shape == (3,) for q in qdds)
+    bad = states[:3] + [(np.zeros(4), np.zeros(3))]
+    with pytest.raises(StateError, match=r"robot 'F': q has shape \(4,\), expected \(3,\)"):
+        team.commands(0.0, bad)
+    with pytest.raises(ConfigurationError, match="3 states for 4 robots"):
+        team.commands(0.0, states[:3])
