@@ -33,11 +33,10 @@ import pinocchio as pin
 
 from robot_containment import Controller, JointCombinationCost, Robot, paper_robot
 from robot_containment.models import PlanarArmSpec, planar_arm_urdf_string
-from robot_containment.references import Harmonic
+from robot_containment.references import ConstantWeights, Harmonic
 from robot_containment.scenario import load_scenario
 from robot_containment.simulation import simulate
 from robot_containment.team import Follower, Leader, Team
-from robot_containment.references import ConstantWeights
 
 HERE = Path(__file__).resolve().parent
 
@@ -140,7 +139,7 @@ def bench_step(name: str, batches: int, per_batch: int) -> dict:
         controller = Controller(robot, subtask=JointCombinationCost(robot.dof), **options)
     states = [s for s in random_states(robot, 64) if _regular(robot, s[0])]
     floor = timed(floor_call(robot), states, batches, per_batch)
-    ours = timed(lambda q, qd, x, xd, xdd: controller.compute(q, qd, x, xd, xdd), states, batches, per_batch)
+    ours = timed(controller.compute, states, batches, per_batch)
     naive_fn = naive_step(robot, bound=options["torque_limit"]) if len(robot.frame_ids) == 1 else None
     naive = timed(naive_fn, states, max(3, batches // 3), max(10, per_batch // 5)) if naive_fn else None
     return {
@@ -234,7 +233,7 @@ def bench_scaling(duration: float) -> dict:
         robot = Robot.load(planar_arm_urdf_string(spec), "tip", "xz", load_geometry=False)
         controller = Controller(robot, torque_limit=50.0, subtask=JointCombinationCost(n))
         states = [s for s in random_states(robot, 32) if _regular(robot, s[0])]
-        dof[n] = {"ours_us": timed(lambda *s: controller.compute(*s), states, 5, 200)["median_us"],
+        dof[n] = {"ours_us": timed(controller.compute, states, 5, 200)["median_us"],
                   "floor_us": timed(floor_call(robot), states, 5, 200)["median_us"]}
     return {"step_us_per_leader_count": leaders, "step_us_per_dof": dof}
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -127,7 +127,7 @@ class ClosedLoop:
         states = self.states(x)
         qdds = self.team.commands_validated(t, states) if self.held is None else self.team.held_dynamics(states, self.held)
         xdot = np.empty_like(x)
-        for (qs, vs), qdd, (q, qd), (out, rate, dissipation), w, d in zip(
+        for (qs, vs), qdd, (_, qd), (out, rate, dissipation), w, d in zip(
             self.slices, qdds, states, self._rates, self.storage_index, self.dissipation_index
         ):
             xdot[qs] = qd

@@ -7,7 +7,7 @@ import pytest
 
 from robot_containment.controller import Controller
 from robot_containment.errors import ConfigurationError, StateError
-from robot_containment.references import BlendedWeights, CallableWeights, Constant, ConstantWeights, Harmonic
+from robot_containment.references import BlendedWeights, CallableWeights, Circle, Constant, ConstantWeights, Harmonic, MinimumJerk
 from robot_containment.robot import paper_robot
 from robot_containment.scenario import load_scenario
 from robot_containment.simulation import simulate
@@ -166,14 +166,29 @@ def test_omitting_leader_accelerations_changes_the_follower_only():
     assert np.abs(exact.follower.tau_cmd[0] - omitted.follower.tau_cmd[0]).max() > 1.0  # the t = 0 spike
 
 
-def test_leader_reference_harmonic_derivatives():
-    ref = Harmonic.ellipse([-0.5, 0.6], [0.15, 0.1])
+@pytest.mark.parametrize("ref", [
+    Harmonic.ellipse([-0.5, 0.6], [0.15, 0.1]),
+    Circle([0.45, 0.45], 0.12, 1.3, 2.0),
+    MinimumJerk([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1], [0.1, 0.1, 0.4]], [0.5, 1.5, 4.0]),
+], ids=["ellipse", "circle", "minimum-jerk"])
+def test_reference_derivatives_match_finite_differences(ref):
     h = 1e-5
-    for t in (0.0, 1.3, 7.7):
+    for t in (0.0, 0.7, 1.3, 2.9, 7.7):
         x, xd, xdd = ref.sample(t)
-        np.testing.assert_allclose(x, [-0.5 + 0.15 * np.sin(t), 0.6 + 0.1 * np.cos(t)])
-        np.testing.assert_allclose(xd, (ref.sample(t + h)[0] - ref.sample(t - h)[0]) / (2 * h), atol=1e-9)
-        np.testing.assert_allclose(xdd, (ref.sample(t + h)[1] - ref.sample(t - h)[1]) / (2 * h), atol=1e-9)
+        np.testing.assert_allclose(xd, (ref.sample(t + h)[0] - ref.sample(t - h)[0]) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(xdd, (ref.sample(t + h)[1] - ref.sample(t - h)[1]) / (2 * h), atol=1e-7)
+        buffer = np.zeros((3, ref.dim))
+        ref.sample_into(t, buffer)
+        np.testing.assert_array_equal(buffer, np.array([x, xd, xdd]))
+
+
+def test_reference_values():
+    t = 1.3
+    np.testing.assert_allclose(Harmonic.ellipse([-0.5, 0.6], [0.15, 0.1]).sample(t)[0], [-0.5 + 0.15 * np.sin(t), 0.6 + 0.1 * np.cos(t)])
+    mj = MinimumJerk([[0.0, 0.0], [1.0, 2.0]], [1.0, 3.0])
+    np.testing.assert_allclose(mj.sample(2.0)[0], [0.5, 1.0])  # half way at mid time
+    np.testing.assert_allclose(mj.sample(3.5)[0], [1.0, 2.0])
+    np.testing.assert_allclose(mj.sample(1.0)[1], [0.0, 0.0])
 
 
 def test_team_commands_from_user_code_validates_states():

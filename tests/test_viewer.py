@@ -182,7 +182,7 @@ def _listening_addresses(pid):
         if target.startswith("socket:["):
             inodes.add(target[8:-1])
     found = []
-    for table, size in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
         for line in Path(table).read_text().splitlines()[1:]:
             fields = line.split()
             if fields[3] == "0A" and fields[9] in inodes:  # 0A = LISTEN
