@@ -56,10 +56,13 @@ def as_se3(placement) -> pin.SE3:
         unknown = set(placement) - {"xyz", "rpy"}
         if unknown:
             raise ModelError(f"base placement keys {sorted(unknown)} are unknown; use 'xyz' [m] and 'rpy' [rad]")
-        xyz = np.asarray(placement.get("xyz", (0.0, 0.0, 0.0)), dtype=float)
-        rpy = np.asarray(placement.get("rpy", (0.0, 0.0, 0.0)), dtype=float)
-        if xyz.shape != (3,) or rpy.shape != (3,):
-            raise ModelError("base placement 'xyz' and 'rpy' need 3 numbers each")
+        try:
+            xyz = np.asarray(placement.get("xyz", (0.0, 0.0, 0.0)), dtype=float)
+            rpy = np.asarray(placement.get("rpy", (0.0, 0.0, 0.0)), dtype=float)
+        except (TypeError, ValueError):
+            xyz = rpy = np.zeros(0)
+        if xyz.shape != (3,) or rpy.shape != (3,) or not (np.all(np.isfinite(xyz)) and np.all(np.isfinite(rpy))):
+            raise ModelError(f"base placement {placement} needs 'xyz' [m] and 'rpy' [rad] of 3 finite numbers each")
         return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
     matrix = np.asarray(placement, dtype=float)
     if matrix.shape != (4, 4):

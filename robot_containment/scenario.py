@@ -201,8 +201,16 @@ def _build_robot(ctx: _Context, spec: dict, key: str) -> Robot:
     sources = [k for k in ("urdf", "example_robot_data") if k in spec]
     if len(sources) != 1:
         raise ctx.error(key, "give exactly one of 'urdf' (a file) or 'example_robot_data' (a robot name)")
+    placement = None
+    if "base_placement" in spec:
+        table = ctx.table(spec["base_placement"], f"{key}.base_placement")
+        ctx.check_keys(table, {"xyz", "rpy"}, f"{key}.base_placement")
+        placement = {
+            "xyz": ctx.vector(table.get("xyz", [0.0, 0.0, 0.0]), f"{key}.base_placement.xyz", 3),
+            "rpy": ctx.vector(table.get("rpy", [0.0, 0.0, 0.0]), f"{key}.base_placement.rpy", 3, angles=True),
+        }
     options = dict(
-        base_placement=spec.get("base_placement"),
+        base_placement=placement,
         locked_joints=spec.get("locked_joints", ()),
         name=spec["name"],
     )

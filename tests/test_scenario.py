@@ -129,7 +129,10 @@ def test_unknown_scenario_name():
 
 
 def test_example_robot_data_source_and_base_placement(tmp_path):
-    text = BASE.replace('urdf = "sim_follower.urdf"', 'urdf = "sim_follower.urdf"\nbase_placement = { xyz = [1.0, 0.0, 0.5] }')
+    text = BASE.replace('urdf = "sim_follower.urdf"', 'urdf = "sim_follower.urdf"\nbase_placement = { xyz = [1.0, 0.0, 0.5], rpy = [0, 0, "pi"] }')
     team = load_scenario(write(tmp_path, text)).build_team()
     f = team.follower.robot
-    np.testing.assert_allclose(f.task_position(np.zeros(3)), [1.0 + 1.5, 0.5])
+    np.testing.assert_allclose(f.task_position(np.zeros(3)), [1.0 - 1.5, 0.5], atol=1e-12)  # turned by pi about z
+    bad = BASE.replace('urdf = "sim_follower.urdf"', 'urdf = "sim_follower.urdf"\nbase_placement = { xyz = [1.0, 0.0] }')
+    with pytest.raises(ScenarioError, match=r"follower.base_placement.xyz: expected 3 entries, got 2"):
+        load_scenario(write(tmp_path, bad)).build_team()
