@@ -146,7 +146,7 @@ def bench_step(name: str, batches: int, per_batch: int) -> dict:
         "arm": name, "dof": robot.dof, "task_dim": robot.task_dim, "floor": floor, "ours": ours, "naive": naive,
         "ratio_to_floor": ours["median_us"] / floor["median_us"],
         "naive_speedup": naive["median_us"] / ours["median_us"] if naive else None,
-        "max_abs_difference_to_straightforward": _difference_to_straightforward(robot, controller, states),
+        "max_rel_difference_to_straightforward": _difference_to_straightforward(robot, controller, states),
     }
 
 
@@ -156,7 +156,8 @@ def _regular(robot, q) -> bool:
 
 
 def _difference_to_straightforward(robot, controller, states) -> float:
-    """max |tau_ours - tau_explicit| with the explicit J+ / d(J+)/dt formulas of SPEC section 2."""
+    """max |tau_ours - tau_explicit| / max(1, |tau_explicit|) with the explicit J+ / d(J+)/dt
+    formulas of SPEC section 2 (relative to the torque's size; absolute below 1 N m)."""
     worst = 0.0
     for q, qd, xr, xdr, xddr in states[:16]:
         tau = controller.compute(q, qd, xr, xdr, xddr).tau_cmd.copy()
@@ -172,7 +173,7 @@ def _difference_to_straightforward(robot, controller, states) -> float:
         z = Jp @ w + N @ psi
         zd = dJp @ w + Jp @ wdot - (dJp @ J + Jp @ Jd) @ psi + N @ dpsi
         explicit = M @ zd + C @ z + G - J.T @ (np.arctan(e) / (1 + e**2) + edot) - (qd - z)
-        worst = max(worst, float(np.abs(tau - explicit).max()))
+        worst = max(worst, float(np.abs(tau - explicit).max() / max(1.0, np.abs(explicit).max())))
     return worst
 
 
@@ -264,13 +265,13 @@ def machine() -> dict:
 
 
 def print_table(report: dict) -> None:
-    print(f"{'arm':16s} {'dof':>4s} {'task':>4s} {'floor us':>9s} {'ours us':>9s} {'ratio':>6s} {'naive us':>9s} {'speedup':>8s} {'max|diff|':>10s}")
+    print(f"{'arm':16s} {'dof':>4s} {'task':>4s} {'floor us':>9s} {'ours us':>9s} {'ratio':>6s} {'naive us':>9s} {'speedup':>8s} {'rel diff':>10s}")
     for row in report["steps"]:
         naive = row["naive"]["median_us"] if row["naive"] else float("nan")
         speedup = row["naive_speedup"] or float("nan")
         print(f"{row['arm']:16s} {row['dof']:4d} {row['task_dim']:4d} {row['floor']['median_us']:9.2f} "
               f"{row['ours']['median_us']:9.2f} {row['ratio_to_floor']:6.2f} {naive:9.2f} {speedup:8.1f} "
-              f"{row['max_abs_difference_to_straightforward']:10.1e}")
+              f"{row['max_rel_difference_to_straightforward']:10.1e}")
     s = report["simulation"]
     print(f"\npaper-sim {s['duration_s']:g} s ({s['steps']} RK4 steps): wall {s['wall_s']:.2f} s, floor {s['floor_s']:.2f} s, "
           f"ratio {s['ratio_to_floor']:.2f}, real-time factor {s['real_time_factor']:.2f}")

@@ -17,7 +17,7 @@ def test_benchmark_runs_and_reports(tmp_path):
         assert row["floor"]["median_us"] > 0 and row["ours"]["median_us"] > 0
         assert row["ratio_to_floor"] == row["ours"]["median_us"] / row["floor"]["median_us"]
         # speed may not change the numbers: same torques as the explicit formulas
-        assert row["max_abs_difference_to_straightforward"] < 1e-9
+        assert row["max_rel_difference_to_straightforward"] < 1e-11
     assert set(report["scaling"]["step_us_per_leader_count"]) == {"1", "2", "4", "8", "16"}
     compared = subprocess.run([sys.executable, str(REPO / "benchmarks" / "compare.py"), str(out), str(out)],
                               check=True, capture_output=True, text=True)
