@@ -102,10 +102,25 @@ def check_meshes(urdf_xml: str, base_dir: Path, package_dirs: Sequence[str | Pat
             )
 
 
-@dataclass
-class _Geometry:
-    visual: pin.GeometryModel
-    collision: pin.GeometryModel | None
+def _continuous_as_revolute(xml: str) -> tuple[str, list[str]]:
+    """URDF `continuous` joints as `revolute` ones (one coordinate; Pinocchio would make a
+    continuous joint a two-coordinate (cos, sin) joint), with no position limits. Returns the
+    new text and the names of the joints changed; the limits are set to +-inf after parsing."""
+    root = ET.fromstring(xml)
+    changed = []
+    for joint in root.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
+        limit.set("lower", "-1")  # placeholders for the parser, replaced by -inf / +inf
+        limit.set("upper", "1")
+        changed.append(joint.get("name"))
+    if not changed:
+        return xml, []
+    return ET.tostring(root, encoding="unicode"), changed
 
 
 class Robot:
@@ -241,10 +256,17 @@ class Robot:
             ET.fromstring(xml)
         except ET.ParseError as exc:
             raise ModelError(f"{source} is not well-formed XML ({exc}); fix the URDF") from exc
+        xml, continuous = _continuous_as_revolute(xml)
         try:
             model = pin.buildModelFromXML(xml)
         except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on bad URDF content
             raise ModelError(f"{source} is not a valid URDF: {exc}") from exc
+        if continuous:
+            lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+            for name in continuous:
+                index = model.joints[model.getJointId(name)].idx_q
+                lower[index], upper[index] = -np.inf, np.inf
+            model.lowerPositionLimit, model.upperPositionLimit = lower, upper
         visual = None
         if load_geometry:
             check_meshes(xml, base_dir, package_dirs)
@@ -277,8 +299,9 @@ class Robot:
                 hint = (
                     "a floating base cannot be controlled by this fixed-base law; fix the base"
                     if "FreeFlyer" in kind
-                    else "use 'revolute' joints with limits (URDF 'continuous' joints become two "
-                    "coordinates in Pinocchio) or lock the joint with locked_joints=[...]"
+                    else "use 'revolute' or 'prismatic' joints, or lock the joint with locked_joints=[...] "
+                    "(URDF 'continuous' joints are loaded as unbounded revolute joints from URDF files "
+                    "and strings, but a model built elsewhere keeps Pinocchio's two-coordinate joint)"
                 )
                 raise ModelError(
                     f"robot '{self.name}': joint '{model.names[j]}' is of type {kind}, which the "

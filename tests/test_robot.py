@@ -223,9 +223,22 @@ def test_unresolved_mesh_names_path_and_fix():
     assert robot.dof == 1
 
 
-def test_continuous_joint_rejected_with_fix():
-    with pytest.raises(ModelError, match=r"joint 'j1' is of type JointModelRUBZ.*'continuous'"):
-        Robot.load(MINIMAL.format(visual="", jtype="continuous"), "tip", "x")
+def test_continuous_joint_loads_as_unbounded_revolute():
+    robot = Robot.load(MINIMAL.format(visual="", jtype="continuous"), "tip", "x")
+    revolute = Robot.load(MINIMAL.format(visual="", jtype="revolute"), "tip", "x")
+    assert robot.model.nq == robot.dof == 1 and robot.model.joints[1].shortname() == "JointModelRZ"
+    assert robot.lower_limits[0] == -np.inf and robot.upper_limits[0] == np.inf
+    for q in (0.3, 7.0):  # same dynamics as the revolute joint, beyond 2 pi too
+        robot.update(np.array([q]), np.array([0.4]))
+        revolute.update(np.array([q]), np.array([0.4]))
+        np.testing.assert_allclose(robot.M, revolute.M, atol=1e-15)
+        np.testing.assert_allclose(robot.X, revolute.X, atol=1e-15)
+
+
+def test_other_joint_types_rejected_with_fix():
+    spherical = MINIMAL.format(visual="", jtype="planar")
+    with pytest.raises(ModelError, match=r"joint 'j1' is of type JointModelPlanar, which the controller cannot handle"):
+        Robot.load(spherical, "tip", "x")
 
 
 def test_floating_base_rejected():
