@@ -164,7 +164,6 @@ class Controller:
         self._shape_q, self._shape_v, self._shape_x = (robot.model.nq,), (n,), (m,)
         self._work = np.zeros(WORKSPACE_SIZE(n, m))
         self._ptrs = self._addresses()
-        self._manip_index = self._layout["manipulability"]
         self.step = ControlStep(self._out, self._layout)
         self._warned_singular = False
         self._check_gravity_bound()
