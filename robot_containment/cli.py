@@ -108,11 +108,15 @@ def _run(args: argparse.Namespace) -> int:
             print(f"warning: {w.message}", file=sys.stderr)
         write_outputs(out, result, summary, plots=not args.no_plots, title=scenario.name)
         _print_summary(summary, out)
-        if viewer is not None and args.viz_rate > 0:
-            print(f"replaying in the viewer at {args.viz_rate:g}x real time: {viewer.url}")
-            viewer.play(result, rate=args.viz_rate, fps=args.viz_fps)
-        if args.html:
-            _write_html(args, team, scenario, duration, result)
+        try:
+            if viewer is not None and args.viz_rate > 0:
+                print(f"replaying in the viewer at {args.viz_rate:g}x real time: {viewer.url}")
+                viewer.play(result, rate=args.viz_rate, fps=args.viz_fps)
+            if args.html:
+                _write_html(args, team, scenario, duration, result)
+        except KeyboardInterrupt:
+            print(f"\ninterrupted; the run's results are complete in {out}", file=sys.stderr)
+            return 130
     finally:
         if viewer is not None:
             viewer.close()
@@ -198,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("\ninterrupted: nothing was written", file=sys.stderr)
+        print("\ninterrupted: no results were written", file=sys.stderr)
         return 130
 
 

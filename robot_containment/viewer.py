@@ -335,8 +335,11 @@ class ContainmentViewer:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         partial = path.with_name(f".{path.name}.partial-{os.getpid()}")
-        partial.write_text(html)
-        partial.replace(path)
+        try:
+            partial.write_text(html)
+            partial.replace(path)
+        finally:
+            partial.unlink(missing_ok=True)
         return len(html.encode())
 
     def close(self) -> None:
