@@ -126,3 +126,14 @@ def test_installed_command_runs_outside_the_checkout(tmp_path):
                           "--no-plots", "--out", str(tmp_path / "o")], cwd=tmp_path, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["steps"] == 20
+
+
+def test_run_with_euler_and_sample_and_hold(tmp_path):
+    out = tmp_path / "hold"
+    assert cli.main(["run", "paper-sim", "--duration", "0.2", "--integrator", "euler", "--control-period", "0.005",
+                     "--out", str(out), "--no-plots"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["integrator"] == "euler" and summary["control_period_s"] == 0.005
+    tau = np.load(out / "trajectory.npz")["F_tau_applied"]
+    np.testing.assert_array_equal(tau[1:5], np.repeat(tau[:1], 4, axis=0))  # held for 5 steps
+    assert np.abs(tau[5] - tau[0]).max() > 0
