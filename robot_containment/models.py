@@ -27,6 +27,7 @@ from yourdfpy.urdf import (
 )
 
 from .errors import ConfigurationError
+from .palette import FOLLOWER_COLOR, LEADER_COLORS
 
 ROD_RADIUS = 0.01  # [m] radius used for the along-rod inertia and the visual cylinders
 WIDE_LIMIT = 2.0 * math.pi  # [rad] default joint limit for arms without stated limits
@@ -155,8 +156,6 @@ def planar_arm_urdf_string(spec: PlanarArmSpec) -> str:
     return etree.tostring(tree, xml_declaration=True, encoding="utf-8", pretty_print=True).decode()
 
 
-LEADER_COLORS = ((0.85, 0.33, 0.10, 1.0), (0.93, 0.69, 0.13, 1.0), (0.47, 0.67, 0.19, 1.0))
-FOLLOWER_COLOR = (0.0, 0.45, 0.74, 1.0)
 SIM_TORQUE_LIMIT = 20.0  # [N m] SPEC section 4
 EXP_FOLLOWER_TORQUE_LIMIT = 0.5  # [N m] SPEC section 5
 

@@ -11,10 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .metrics import hull_polygon  # noqa: E402
+from .palette import FOLLOWER_COLOR, member_color  # noqa: E402
 from .simulation import Result  # noqa: E402
 
-LEADER_COLORS = ("#d95319", "#edb120", "#77ac30", "#7e2f8e", "#4dbeee", "#a2142f")
-FOLLOWER_COLOR = "#0072bd"
 
 
 def _hull_outline(points: np.ndarray) -> np.ndarray:
@@ -27,7 +26,7 @@ def task_space_figure(result: Result, title: str, hull_times=(0.0, 2.0, 5.0, 10.
     """Fig. 1a / 2a: desired and actual task-space paths, the leaders' hull at several instants."""
     fig, ax = plt.subplots(figsize=(7.5, 6.5))
     for i, log in enumerate(result.leaders):
-        color = LEADER_COLORS[i % len(LEADER_COLORS)]
+        color = member_color(i, follower=False)
         ax.plot(log.X_ref[:, 0], log.X_ref[:, 1], "--", color=color, lw=1.0, label=f"{log.name} desired")
         ax.plot(log.X[:, 0], log.X[:, 1], "-", color=color, lw=1.4, label=f"{log.name} actual")
         ax.plot(*log.X[0, :2], "o", color=color, ms=6)
@@ -56,7 +55,7 @@ def error_figure(result: Result, title: str):
     """Fig. 1b / 2b: error components e_x, e_y over time, and |e| on a log scale."""
     fig, (ax, ax_log) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     for i, log in enumerate(result.robots):
-        color = FOLLOWER_COLOR if log.role == "follower" else LEADER_COLORS[i % len(LEADER_COLORS)]
+        color = member_color(i, follower=log.role == "follower")
         for j, (style, axis) in enumerate(zip(("-", "--", ":"), "xyz")):
             if j < log.e.shape[1]:
                 ax.plot(result.t, log.e[:, j], style, color=color, lw=1.2, label=f"$e_{{{log.name},{axis}}}$")

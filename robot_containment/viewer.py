@@ -31,11 +31,9 @@ import numpy as np
 
 from .errors import RobotContainmentError
 from .metrics import hull_edges
+from .palette import FOLLOWER_COLOR, member_color
 from .team import Team
 
-LEADER_COLORS = ((0.85, 0.33, 0.10, 1.0), (0.93, 0.69, 0.13, 1.0), (0.47, 0.67, 0.19, 1.0),
-                 (0.49, 0.18, 0.56, 1.0), (0.30, 0.75, 0.93, 1.0), (0.64, 0.08, 0.18, 1.0))
-FOLLOWER_COLOR = (0.0, 0.45, 0.74, 1.0)
 AXIS = {"x": 0, "y": 1, "z": 2}
 
 
@@ -140,7 +138,7 @@ class ContainmentViewer:
             robot = member.robot
             if robot.visual_model is None:
                 raise ViewerError(f"robot '{member.name}' was loaded without geometry; load it with load_geometry=True")
-            color = FOLLOWER_COLOR if member is team.follower else LEADER_COLORS[k % len(LEADER_COLORS)]
+            color = member_color(k, member is team.follower)
             viz = MeshcatVisualizer(robot.model, None, robot.visual_model)
             viz.initViewer(viewer=self.vis)
             viz.loadViewerModel(rootNodeName=f"robots/{member.name}", visual_color=list(color))
@@ -190,7 +188,7 @@ class ContainmentViewer:
     def _build_overlays(self, duration: float) -> None:
         g = self.g
         for k, leader in enumerate(self.team.leaders):
-            color = _hex(LEADER_COLORS[k % len(LEADER_COLORS)])
+            color = _hex(member_color(k, follower=False))
             ts = np.linspace(0.0, duration, max(2, int(duration * 20) + 1))
             path = np.array([self.to_world(leader.reference.sample(t)[0]) for t in ts])
             self.vis[f"overlays/desired/{leader.name}"].set_object(
@@ -278,7 +276,7 @@ class ContainmentViewer:
         for k, (member, q) in enumerate(zip(self.team.members, qs)):
             self._traces[k].append(self.to_world(member.robot.task_position(q)))
             if len(self._traces[k]) >= 2:
-                color = FOLLOWER_COLOR if member is self.team.follower else LEADER_COLORS[k % len(LEADER_COLORS)]
+                color = member_color(k, member is self.team.follower)
                 self.vis[f"overlays/trace/{member.name}"].set_object(
                     g.Line(g.PointsGeometry(np.array(self._traces[k]).T), g.LineBasicMaterial(color=_hex(color))))
 
@@ -318,7 +316,7 @@ class ContainmentViewer:
         g = self.g
         for k, log in enumerate(result.robots):  # complete traces, static
             member = self.team.members[k]
-            color = FOLLOWER_COLOR if member is self.team.follower else LEADER_COLORS[k % len(LEADER_COLORS)]
+            color = member_color(k, member is self.team.follower)
             points = np.array([self.to_world(x) for x in log.X[::stride]])
             self.vis[f"overlays/trace/{member.name}"].set_object(
                 g.Line(g.PointsGeometry(points.T), g.LineBasicMaterial(color=_hex(color))))
