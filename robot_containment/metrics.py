@@ -150,32 +150,39 @@ def first_unsaturated(t: np.ndarray, saturated: np.ndarray) -> list[float]:
 
 
 # ----------------------------------------------------------------- stability bound (10)
-def stability_bound(member, log, t: np.ndarray, after: float = 0.0, configurations: np.ndarray | None = None) -> dict:
-    """The right side of (10): (B_min - Omega_max - Upsilon) / (epsilon varpi_max J_max N_max).
+def stability_bounds(member, log, t: np.ndarray, after: tuple[float, ...] = (0.0,),
+                     configurations: np.ndarray | None = None) -> list[dict]:
+    """The right side of (10): (B_min - Omega_max - Upsilon) / (epsilon varpi_max J_max N_max),
+    one dict per start time in `after`.
 
-    Omega_max and J_max over sampled configurations and the run's; Upsilon is the supremum over
-    t >= after of max_i |(M zetadot + C zeta - J^T Lambda edot)_i| along the run (SPEC typo 10).
+    Omega_max and J_max over sampled configurations and the run's (computed once); Upsilon is the
+    supremum over t >= after of max_i |(M zetadot + C zeta - J^T Lambda edot)_i| along the run
+    (SPEC typo 10).
     """
     controller, robot = member.controller, member.robot
     qs = sample_configurations(robot) if configurations is None else configurations
     qs = np.vstack([qs, log.q[:: max(1, len(t) // 200)]])
     omega = float(max_gravity_torque(robot, qs).max())
     j_max = max_jacobian_entry(robot, qs)
-    mask = t >= after
-    upsilon = float(log.upsilon[mask].max()) if np.any(mask) else math.nan
     p = controller.nonlinearity
     denominator = robot.task_dim * p.slope_bound * j_max * p.bound
-    bound = (float(controller.torque_limit.min()) - omega - upsilon) / denominator
-    return {
-        "phi_max": float(controller.phi.max()),
-        "bound": bound,
-        "after_s": after,
-        "B_min": float(controller.torque_limit.min()),
-        "Omega_max": omega,
-        "Upsilon": upsilon,
-        "J_max": j_max,
-        "satisfied": bool(controller.phi.max() < bound),
-    }
+    b_min, phi_max = float(controller.torque_limit.min()), float(controller.phi.max())
+    bounds = []
+    for start in after:
+        mask = t >= start
+        upsilon = float(log.upsilon[mask].max()) if np.any(mask) else math.nan
+        bound = (b_min - omega - upsilon) / denominator
+        bounds.append({
+            "phi_max": phi_max,
+            "bound": bound,
+            "after_s": start,
+            "B_min": b_min,
+            "Omega_max": omega,
+            "Upsilon": upsilon,
+            "J_max": j_max,
+            "satisfied": bool(phi_max < bound),
+        })
+    return bounds
 
 
 # ----------------------------------------------------------------- summary
@@ -213,8 +220,7 @@ def summarize(result, team, scenario_name: str, wall_time_s: float) -> dict:
         saturated = np.abs(log.tau_cmd) > log.torque_limit
         lower, upper = log.lower_limit, log.upper_limit
         violation = np.maximum(np.maximum(lower - log.q.min(axis=0), log.q.max(axis=0) - upper), 0.0)
-        bound = stability_bound(member, log, t)
-        bound_after = stability_bound(member, log, t, after=min(1.0, float(t[-1])))
+        bound, bound_after = stability_bounds(member, log, t, after=(0.0, min(1.0, float(t[-1]))))
         if not bound_after["satisfied"]:
             warnings.warn(
                 f"robot '{log.name}': phi_max = {bound_after['phi_max']} violates the stability condition (10) "
