@@ -228,11 +228,13 @@ def simulate(
         loop.held = None
         k1 = loop.derivative(t, x)
         if ratio is not None:
-            if k % ratio == 0:
+            if k % ratio == 0:  # a control instant: k1 already used the torques latched here
                 held_cmd = [s.tau_cmd.copy() for s in loop.steps]
                 held = [s.tau_applied.copy() for s in loop.steps]
-            loop.held = held
-            k1 = loop.derivative(t, x)
+                loop.held = held
+            else:
+                loop.held = held
+                k1 = loop.derivative(t, x)
         _log(loop, logs, k, x, held_cmd)
         if weights is not None:
             result.leader_weights[k] = weights.sample(t)[0]
