@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigurationError, StateError
-from .law import P_FRAME0, SCALARS, WORKSPACE_SIZE, config_vector, control_law, output_layout
+from .law import P_M, SCALARS, config_vector, control_law, output_layout, workspace_size
 from .nonlinearity import Atan, Nonlinearity
 from .robot import Robot
 from .saturation import Saturation
@@ -162,7 +162,7 @@ class Controller:
         self._user_values = np.zeros((2, m))
         self._zero_task = np.zeros(m)
         self._shape_q, self._shape_v, self._shape_x = (robot.model.nq,), (n,), (m,)
-        self._work = np.zeros(WORKSPACE_SIZE(n, m))
+        self._work = np.zeros(workspace_size(n, m))
         self._ptrs = self._addresses()
         self.step = ControlStep(self._out, self._layout)
         self._warned_singular = False
@@ -188,8 +188,8 @@ class Controller:
                     "Pinocchio version is not supported by the compiled law: please report it"
                 )
         self._buffers = buffers
-        header = [robot.dof, robot.task_dim, len(robot.frame_ids)]
-        assert len(header) + 9 == P_FRAME0
+        header = [robot.dof, robot.task_dim, len(robot.frame_ids), self._cfg.size, self._out.size, self._work.size]
+        assert len(header) == P_M
         return np.array(header + [a.ctypes.data for a, _ in buffers], dtype=np.int64)
 
     @staticmethod

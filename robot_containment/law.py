@@ -150,9 +150,16 @@ def _pointer(typingctx, address):
     return sig, codegen
 
 
-# Header of the address vector built by `Controller`: sizes, then addresses.
-P_DOF, P_TASK, P_FRAMES, P_M, P_C, P_G, P_X, P_CFG, P_OUT, P_PSI, P_USER, P_WORK, P_FRAME0 = range(13)
-WORKSPACE_SIZE = lambda n, m: 2 * m * n + 2 * n + 10 * m + 5 * m * m  # noqa: E731
+# Layout of the address vector built by `Controller`: sizes, then addresses (P_FRAME0 onwards:
+# rotation, translation, offset of each task frame).
+(P_DOF, P_TASK, P_FRAMES, P_CFG_SIZE, P_OUT_SIZE, P_WORK_SIZE,
+ P_M, P_C, P_G, P_X, P_CFG, P_OUT, P_PSI, P_USER, P_WORK, P_FRAME0) = range(16)
+
+
+def workspace_size(dof: int, task_dim: int) -> int:
+    """Entries of the kernel's scratch vector: J, Jdot, Psi, Psidot, ten task vectors, five A-sized."""
+    n, m = dof, task_dim
+    return 2 * m * n + 2 * n + 10 * m + 5 * m * m
 
 
 @numba.njit(cache=True)
@@ -170,11 +177,11 @@ def control_law(ptrs, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref):
     C = numba.farray(_pointer(ptrs[P_C]), (n, n))
     g = numba.carray(_pointer(ptrs[P_G]), n)
     X = numba.carray(_pointer(ptrs[P_X]), m)
-    cfg = numba.carray(_pointer(ptrs[P_CFG]), 4 * m + 3 * n + n * n + 3)
-    out = numba.carray(_pointer(ptrs[P_OUT]), 7 * n + 2 * m + 8)
+    cfg = numba.carray(_pointer(ptrs[P_CFG]), ptrs[P_CFG_SIZE])
+    out = numba.carray(_pointer(ptrs[P_OUT]), ptrs[P_OUT_SIZE])
     psi_extra = numba.carray(_pointer(ptrs[P_PSI]), (n + 1, n))
     user_p = numba.carray(_pointer(ptrs[P_USER]), (2, m))
-    work = numba.carray(_pointer(ptrs[P_WORK]), 2 * m * n + 2 * n + 10 * m + 5 * m * m)
+    work = numba.carray(_pointer(ptrs[P_WORK]), ptrs[P_WORK_SIZE])
     return _law(M_upper, C, g, X, cfg, out, psi_extra, user_p, work, ptrs, frames, J6, dJ6, q, qd, x_ref, xd_ref, xdd_ref)
 
 
