@@ -154,9 +154,8 @@ class Robot:
         self.task_frames = tuple(frames)
         self.frame_ids = tuple(self._frame_id(f) for f in frames)
         self.task_axes = self._check_axes(task_axes)
-        self.rows = np.array(
-            [6 * k + AXIS_INDEX[a] for k in range(len(frames)) for a in self.task_axes], dtype=np.int64
-        )
+        self.axis_rows = np.array([AXIS_INDEX[a] for a in self.task_axes], dtype=np.int64)  # within one frame
+        self.rows = np.concatenate([6 * k + self.axis_rows for k in range(len(frames))])  # in the stacked 6-row blocks
         self._single_frame = self.frame_ids[0] if len(frames) == 1 else None
         self.data = model.createData()
         self.plant_data = model.createData()
@@ -438,7 +437,7 @@ class Robot:
         k = len(self.task_axes)
         for i, fid in enumerate(self.frame_ids):
             position = pin.updateFramePlacement(self.model, self.data, fid).translation
-            self._X[k * i : k * i + k] = position[self.rows[k * i : k * i + k] - 6 * i]
+            self._X[k * i : k * i + k] = position[self.axis_rows]
 
     def frame_buffers(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per task frame: views on its parent joint's world rotation and translation in `data`
@@ -485,7 +484,7 @@ class Robot:
         """X = h(q) (eq. 3) for a configuration, without touching the `update` buffers."""
         d = self.model.createData()
         pin.framesForwardKinematics(self.model, d, q)
-        return np.concatenate([d.oMf[f].translation[[AXIS_INDEX[a] for a in self.task_axes]] for f in self.frame_ids])
+        return np.concatenate([d.oMf[f].translation[self.axis_rows] for f in self.frame_ids])
 
     def task_jacobian(self, q: np.ndarray) -> np.ndarray:
         """J(q) for a configuration, without touching the `update` buffers."""
@@ -493,8 +492,7 @@ class Robot:
         pin.computeJointJacobians(self.model, d, q)
         pin.updateFramePlacements(self.model, d)
         return np.vstack([
-            pin.getFrameJacobian(self.model, d, f, pin.LOCAL_WORLD_ALIGNED)[self.rows[k * len(self.task_axes):(k + 1) * len(self.task_axes)] - 6 * k]
-            for k, f in enumerate(self.frame_ids)
+            pin.getFrameJacobian(self.model, d, f, pin.LOCAL_WORLD_ALIGNED)[self.axis_rows] for f in self.frame_ids
         ])
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:

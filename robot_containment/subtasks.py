@@ -202,12 +202,12 @@ class ManipulabilityCost(SubTask):
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
         for f, fid in enumerate(r.frame_ids):
-            J[k * f : k * f + k] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[r.rows[k * f : k * f + k] - 6 * f]
+            J[k * f : k * f + k] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[r.axis_rows]
         for i in range(n):
             pin.computeJointJacobiansTimeVariation(m, d, q, eye[i])
             for f, fid in enumerate(r.frame_ids):
                 dJ6 = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-                dJ[i, k * f : k * f + k] = dJ6[r.rows[k * f : k * f + k] - 6 * f]
+                dJ[i, k * f : k * f + k] = dJ6[r.axis_rows]
         return J, dJ
 
     def cost(self, q):

@@ -303,3 +303,35 @@ def test_panda_3d_task_matches_raw_pinocchio_terms(rng):
         tau, _, _ = straightforward_law(J, Jd, M, C, G, X, q, qd, xr, xdr, xddr, np.ones(3), np.ones(3), 1.0, 1.0,
                                         st_.psi(q), st_.psi_jacobian(q))
         np.testing.assert_allclose(ctrl.compute(q, qd, xr, xdr, xddr).tau_cmd, tau, atol=1e-9 * max(1, np.abs(tau).max()))
+
+
+def test_two_task_frames_stack_their_rows(rng):
+    """A 4-D task of two frames (tip and a middle link of a 6-link planar arm): X, J, Jdot stack
+    the frames' rows and the law matches the explicit formulas on those stacked terms."""
+    from robot_containment.models import PlanarArmSpec, planar_arm_urdf_string
+
+    spec = PlanarArmSpec("six", (0.2,) * 6, (0.3,) * 6, "vertical", 30.0)
+    frames = ["tip", "link_4"]
+    robot = Robot.load(planar_arm_urdf_string(spec), frames, "xz")
+    ctrl = Controller(robot, torque_limit=30.0, subtask=JointCombinationCost(6, gain=2.0))
+    q, qd = rng.uniform(-1.5, 1.5, 6), rng.normal(size=6)
+    xr, xdr, xddr = (rng.normal(size=4) * 0.1 for _ in range(3))
+    tau = ctrl.compute(q, qd, xr, xdr, xddr).tau_cmd.copy()
+    d = robot.model.createData()
+    pin.computeJointJacobiansTimeVariation(robot.model, d, q, qd)
+    pin.updateFramePlacements(robot.model, d)
+    ids = [robot.model.getFrameId(f) for f in frames]
+    X = np.concatenate([d.oMf[i].translation[[0, 2]] for i in ids])
+    J = np.vstack([pin.getFrameJacobian(robot.model, d, i, pin.LOCAL_WORLD_ALIGNED)[[0, 2]] for i in ids])
+    Jd = np.vstack([pin.getFrameJacobianTimeVariation(robot.model, d, i, pin.LOCAL_WORLD_ALIGNED)[[0, 2]] for i in ids])
+    assert np.linalg.svd(J)[1].min() > 1e-2
+    np.testing.assert_allclose(robot.J, J, atol=1e-12)
+    np.testing.assert_allclose(robot.Jdot, Jd, atol=1e-12)
+    np.testing.assert_allclose(robot.task_jacobian(q), J, atol=1e-12)
+    np.testing.assert_allclose(robot.task_position(q), X, atol=1e-12)
+    robot.update(q, qd)
+    np.testing.assert_allclose(robot.X, X, atol=1e-12)
+    st_ = ctrl.subtask
+    expected, _, _ = straightforward_law(J, Jd, robot.M, robot.C, robot.G, X, q, qd, xr, xdr, xddr, np.ones(4), np.ones(4),
+                                         1.0, 1.0, st_.psi(q), st_.psi_jacobian(q))
+    np.testing.assert_allclose(tau, expected, atol=1e-9 * max(1, np.abs(expected).max()))
