@@ -32,11 +32,12 @@ import numpy as np
 import pinocchio as pin
 
 from robot_containment import Controller, JointCombinationCost, Robot, paper_robot
-from robot_containment.models import PlanarArmSpec, planar_arm_urdf_string
-from robot_containment.references import ConstantWeights, Harmonic
-from robot_containment.scenario import load_scenario
-from robot_containment.simulation import simulate
-from robot_containment.team import Follower, Leader, Team
+from robot_containment.model.paper_arms import PlanarArmSpec, planar_arm_urdf_string
+from robot_containment.control.references import Harmonic
+from robot_containment.team.weights import ConstantWeights
+from robot_containment.scenario.loading import load_scenario
+from robot_containment.sim.loop import simulate
+from robot_containment.team.graph import Follower, Leader, Team
 
 HERE = Path(__file__).resolve().parent
 

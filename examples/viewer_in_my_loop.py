@@ -5,8 +5,8 @@ Run it, open the printed URL, and watch the paper-experiment follower get contai
 
 import numpy as np
 
-from robot_containment.scenario import load_scenario
-from robot_containment.viewer import ContainmentViewer
+from robot_containment.scenario.loading import load_scenario
+from robot_containment.viz.viewer import ContainmentViewer
 
 team = load_scenario("paper-experiment").build_team()
 states = [(m.q0.copy(), m.qd0.copy()) for m in team.members]

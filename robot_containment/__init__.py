@@ -4,7 +4,7 @@ Zakerimanesh, Torabi, Hashemzadeh, Tavakoli: "Task-Space Position and Containmen
 Redundant Manipulators with Bounded Inputs", with the corrections of SPEC.md.
 """
 
-from .controller import ControlStep, Controller, SingularityError, SingularityPolicy, SingularityWarning
+from .control.controller import ControlStep, Controller, SingularityError, SingularityPolicy, SingularityWarning
 from .errors import (
     ConfigurationError,
     MeshNotFoundError,
@@ -14,21 +14,12 @@ from .errors import (
     StateError,
     TaskFrameError,
 )
-from .nonlinearity import Atan, CustomNonlinearity, Nonlinearity
-from .references import (
-    BlendedWeights,
-    CallableReference,
-    CallableWeights,
-    Circle,
-    Constant,
-    ConstantWeights,
-    Harmonic,
-    MinimumJerk,
-    Reference,
-)
-from .robot import Robot, paper_robot
-from .saturation import Saturation
-from .subtasks import (
+from .control.nonlinearity import Atan, CustomNonlinearity, Nonlinearity
+from .control.references import CallableReference, Circle, Constant, Harmonic, MinimumJerk, Reference
+from .team.weights import BlendedWeights, CallableWeights, ConstantWeights
+from .model.robot import Robot, paper_robot
+from .control.saturation import Saturation
+from .control.subtasks import (
     CallableSubTask,
     JointCombinationCost,
     JointLimitBarrierCost,
@@ -38,7 +29,7 @@ from .subtasks import (
     SubTask,
     SubTaskSum,
 )
-from .team import Follower, Leader, Team
+from .team.graph import Follower, Leader, Team
 
 __all__ = [
     "Atan", "BlendedWeights", "CallableReference", "CallableSubTask", "CallableWeights", "Circle",

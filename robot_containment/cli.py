@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RobotContainmentError
-from .metrics import summarize
-from .scenario import load_scenario, shipped_scenarios
-from .simulation import Result, simulate
+from .analysis.metrics import summarize
+from .scenario.loading import load_scenario, shipped_scenarios
+from .sim.loop import Result, simulate
 
 
 class ProgressBar:
@@ -68,7 +68,7 @@ def write_outputs(out: Path, result: Result, summary: dict, plots: bool, title: 
         staging.mkdir()
         np.savez_compressed(staging / "trajectory.npz", **trajectory_arrays(result))
         if plots:
-            from .plots import write_figures
+            from .viz.figures import write_figures
 
             write_figures(result, staging / "figures", title)
         (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -95,7 +95,7 @@ def _run(args: argparse.Namespace) -> int:
     try:
         on_step = None
         if viewer is not None:
-            from .viewer import make_display_callback
+            from .viz.viewer import make_display_callback
 
             on_step = make_display_callback(viewer, dt, args.viz_fps)
         start = time.perf_counter()
@@ -125,7 +125,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _start_viewer(args, team, scenario, duration):
     """The live viewer, or None with a clear message when it cannot start (the run goes on)."""
-    from .viewer import ContainmentViewer, ViewerError
+    from .viz.viewer import ContainmentViewer, ViewerError
 
     try:
         viewer = ContainmentViewer(team, zmq_url=args.zmq_url, side_by_side=float(scenario.viewer.get("side_by_side", 0.0)),
@@ -139,7 +139,7 @@ def _start_viewer(args, team, scenario, duration):
 
 
 def _write_html(args, team, scenario, duration, result) -> None:
-    from .viewer import ContainmentViewer, ViewerError
+    from .viz.viewer import ContainmentViewer, ViewerError
 
     try:
         with ContainmentViewer(team, side_by_side=float(scenario.viewer.get("side_by_side", 0.0)), duration=duration) as rec:

@@ -9,12 +9,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from planar_model import PlanarChain
 
-from robot_containment.controller import Controller, GravityBoundWarning, SingularityError, SingularityPolicy, SingularityWarning
+from robot_containment.control.controller import Controller, GravityBoundWarning, SingularityError, SingularityPolicy, SingularityWarning
 from robot_containment.errors import ConfigurationError, StateError
-from robot_containment.models import PAPER_ARMS
-from robot_containment.nonlinearity import Atan, CustomNonlinearity
-from robot_containment.robot import Robot, paper_robot
-from robot_containment.subtasks import (
+from robot_containment.model.paper_arms import PAPER_ARMS
+from robot_containment.control.nonlinearity import Atan, CustomNonlinearity
+from robot_containment.model.robot import Robot, paper_robot
+from robot_containment.control.subtasks import (
     JointCombinationCost,
     JointLimitBarrierCost,
     JointLimitCost,
@@ -308,7 +308,7 @@ def test_panda_3d_task_matches_raw_pinocchio_terms(rng):
 def test_two_task_frames_stack_their_rows(rng):
     """A 4-D task of two frames (tip and a middle link of a 6-link planar arm): X, J, Jdot stack
     the frames' rows and the law matches the explicit formulas on those stacked terms."""
-    from robot_containment.models import PlanarArmSpec, planar_arm_urdf_string
+    from robot_containment.model.paper_arms import PlanarArmSpec, planar_arm_urdf_string
 
     spec = PlanarArmSpec("six", (0.2,) * 6, (0.3,) * 6, "vertical", 30.0)
     frames = ["tip", "link_4"]

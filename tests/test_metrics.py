@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from robot_containment.metrics import first_unsaturated, hull_distance, settle_time
+from robot_containment.analysis.metrics import first_unsaturated, hull_distance, settle_time
 
 
 def _project_simplex(v):

@@ -7,7 +7,7 @@ import pytest
 from conftest import URDF_DIR
 
 from robot_containment.errors import ConfigurationError
-from robot_containment.models import PAPER_ARMS, PlanarArmSpec, planar_arm_urdf_string
+from robot_containment.model.paper_arms import PAPER_ARMS, PlanarArmSpec, planar_arm_urdf_string
 
 EXPECTED = {
     "sim_leader_1", "sim_leader_2", "sim_leader_3", "sim_follower",

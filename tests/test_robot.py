@@ -7,8 +7,8 @@ from conftest import URDF_DIR
 from planar_model import PlanarChain
 
 from robot_containment.errors import MeshNotFoundError, ModelError, StateError, TaskFrameError
-from robot_containment.models import PAPER_ARMS
-from robot_containment.robot import Robot, paper_robot
+from robot_containment.model.paper_arms import PAPER_ARMS
+from robot_containment.model.robot import Robot, paper_robot
 
 ARMS = {s.name: s for s in PAPER_ARMS}
 

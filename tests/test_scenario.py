@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from robot_containment.errors import ScenarioError
-from robot_containment.references import Circle, Harmonic
-from robot_containment.scenario import load_scenario, shipped_scenarios
-from robot_containment.subtasks import JointCombinationCost, JointLimitCost
+from robot_containment.control.references import Circle, Harmonic
+from robot_containment.scenario.loading import load_scenario, shipped_scenarios
+from robot_containment.control.subtasks import JointCombinationCost, JointLimitCost
 
 
 def test_shipped_scenarios():

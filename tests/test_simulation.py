@@ -5,14 +5,15 @@ import warnings
 import numpy as np
 import pytest
 
-from robot_containment.controller import Controller
+from robot_containment.control.controller import Controller
 from robot_containment.errors import ConfigurationError, StateError
-from robot_containment.references import BlendedWeights, CallableWeights, Circle, Constant, ConstantWeights, Harmonic, MinimumJerk
-from robot_containment.robot import paper_robot
-from robot_containment.scenario import load_scenario
-from robot_containment.simulation import simulate
-from robot_containment.subtasks import JointCombinationCost
-from robot_containment.team import Follower, Leader, Team
+from robot_containment.control.references import Circle, Constant, Harmonic, MinimumJerk
+from robot_containment.team.weights import BlendedWeights, CallableWeights, ConstantWeights
+from robot_containment.model.robot import paper_robot
+from robot_containment.scenario.loading import load_scenario
+from robot_containment.sim.loop import simulate
+from robot_containment.control.subtasks import JointCombinationCost
+from robot_containment.team.graph import Follower, Leader, Team
 
 
 def single_arm(torque_limit, q0=(np.pi / 7, np.pi / 7, -np.pi / 7), target=(-0.5, 0.7)):
@@ -127,7 +128,7 @@ def test_weight_count_must_match_leaders():
 
 def test_task_dimensions_must_match():
     team = _paper_sim_team()
-    from robot_containment.robot import Robot
+    from robot_containment.model.robot import Robot
     from conftest import URDF_DIR
 
     spatial = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finger_joint1", "panda_finger_joint2"], load_geometry=False)

@@ -19,9 +19,9 @@ import pytest
 from conftest import REPO
 
 from robot_containment import cli
-from robot_containment.scenario import load_scenario
-from robot_containment.simulation import simulate
-from robot_containment.viewer import ContainmentViewer, MeshcatServer
+from robot_containment.scenario.loading import load_scenario
+from robot_containment.sim.loop import simulate
+from robot_containment.viz.viewer import ContainmentViewer, MeshcatServer
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 ARTIFACTS = REPO / "test-artifacts"
@@ -204,7 +204,7 @@ def test_server_listens_on_loopback_only():
 
 
 def test_server_does_not_outlive_a_killed_parent():
-    script = ("import sys, time; from robot_containment.viewer import MeshcatServer; s = MeshcatServer(); "
+    script = ("import sys, time; from robot_containment.viz.viewer import MeshcatServer; s = MeshcatServer(); "
               "print(s.process.pid, flush=True); time.sleep(60)")
     parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
     server_pid = int(parent.stdout.readline())
@@ -242,7 +242,7 @@ def _meshcat_servers():
                 cmd = (proc / "cmdline").read_bytes()
             except OSError:
                 continue
-            if b"robot_containment.meshcat_server" in cmd and "zombie" not in (proc / "status").read_text():
+            if b"robot_containment.viz.server" in cmd and "zombie" not in (proc / "status").read_text():
                 pids.add(int(proc.name))
     return pids
 

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigurationError
-from .integrators import Integrator, StateLayout, make_integrator
-from .team import Team
+from ..errors import ConfigurationError
+from ..sim.integrators import Integrator, StateLayout, make_integrator
+from ..team.graph import Team
 
 
 @dataclass

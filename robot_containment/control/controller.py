@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigurationError, StateError
-from .law import P_M, SCALARS, config_vector, control_law, output_layout, workspace_size
-from .nonlinearity import Atan, Nonlinearity
-from .robot import Robot
-from .saturation import Saturation
-from .subtasks import NoSubTask, SubTask, SubTaskSum
+from ..errors import ConfigurationError, StateError
+from ..control.kernel.law import P_M, SCALARS, config_vector, control_law, output_layout, workspace_size
+from ..control.nonlinearity import Atan, Nonlinearity
+from ..model.robot import Robot
+from ..control.saturation import Saturation
+from ..control.subtasks import NoSubTask, SubTask, SubTaskSum
 
 
 _ndarray, _float = np.ndarray, np.dtype(np.float64)
@@ -202,7 +202,7 @@ class Controller:
         return (np.zeros((subtask.dof, subtask.dof)), np.zeros(subtask.dof)), [(1.0, subtask)]
 
     def _check_gravity_bound(self) -> None:
-        from .metrics import max_gravity_torque
+        from ..analysis.metrics import max_gravity_torque
 
         omega = max_gravity_torque(self.robot)
         low = np.flatnonzero(omega >= self.saturation.limits)

@@ -29,10 +29,10 @@ import time
 
 import numpy as np
 
-from .errors import RobotContainmentError
-from .metrics import hull_edges
-from .palette import FOLLOWER_COLOR, member_color
-from .team import Team
+from ..errors import RobotContainmentError
+from ..analysis.metrics import hull_edges
+from ..viz.palette import FOLLOWER_COLOR, member_color
+from ..team.graph import Team
 
 AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -66,11 +66,11 @@ def _probe(zmq_url: str, timeout: float = 3.0) -> str:
 
 
 class MeshcatServer:
-    """A meshcat server process of our own: loopback only, dies with us (see meshcat_server.py)."""
+    """A meshcat server process of our own: loopback only, dies with us (see server.py)."""
 
     def __init__(self, timeout: float = 20.0) -> None:
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "robot_containment.meshcat_server", "--parent", str(os.getpid())],
+            [sys.executable, "-m", "robot_containment.viz.server", "--parent", str(os.getpid())],
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
             start_new_session=True, text=True,
         )

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import MeshNotFoundError, ModelError, StateError, TaskFrameError
+from ..errors import MeshNotFoundError, ModelError, StateError, TaskFrameError
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 # The algorithms of the hot path, looked up once.
@@ -40,7 +40,7 @@ CONTROLLABLE_JOINTS = {
 def _shipped_urdf_dir() -> Path:
     """The folder of the paper's URDF files: installed as `robot_containment/urdf/` (package
     data mapped from the top-level `urdf/`), or `urdf/` of a source checkout."""
-    package = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parent.parent
     installed = package / "urdf"
     return installed if installed.is_dir() else package.parent / "urdf"
 
@@ -512,7 +512,7 @@ class Robot:
 
 def paper_robot(name: str, **kwargs) -> Robot:
     """One of the paper's arms from the shipped `urdf/<name>.urdf` (task frame `tip`)."""
-    from .models import PAPER_ARMS
+    from ..model.paper_arms import PAPER_ARMS
 
     spec = {s.name: s for s in PAPER_ARMS}.get(name)
     if spec is None:

@@ -10,9 +10,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .metrics import hull_polygon  # noqa: E402
-from .palette import FOLLOWER_COLOR, member_color  # noqa: E402
-from .simulation import Result  # noqa: E402
+from ..analysis.metrics import hull_polygon  # noqa: E402
+from ..viz.palette import FOLLOWER_COLOR, member_color  # noqa: E402
+from ..sim.loop import Result  # noqa: E402
 
 
 

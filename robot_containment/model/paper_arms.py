@@ -26,8 +26,8 @@ from yourdfpy.urdf import (
     Visual,
 )
 
-from .errors import ConfigurationError
-from .palette import FOLLOWER_COLOR, LEADER_COLORS
+from ..errors import ConfigurationError
+from ..viz.palette import FOLLOWER_COLOR, LEADER_COLORS
 
 ROD_RADIUS = 0.01  # [m] radius used for the along-rod inertia and the visual cylinders
 WIDE_LIMIT = 2.0 * math.pi  # [rad] default joint limit for arms without stated limits

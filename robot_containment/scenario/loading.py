@@ -16,12 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from .controller import Controller, SingularityPolicy
-from .errors import RobotContainmentError, ScenarioError
-from .nonlinearity import Atan
-from .references import BlendedWeights, Circle, Constant, ConstantWeights, Harmonic, MinimumJerk, Reference, Weights
-from .robot import Robot, _shipped_urdf_dir
-from .subtasks import (
+from ..control.controller import Controller, SingularityPolicy
+from ..errors import RobotContainmentError, ScenarioError
+from ..control.nonlinearity import Atan
+from ..control.references import Circle, Constant, Harmonic, MinimumJerk, Reference
+from ..team.weights import BlendedWeights, ConstantWeights, Weights
+from ..model.robot import Robot, _shipped_urdf_dir
+from ..control.subtasks import (
     JointCombinationCost,
     JointLimitBarrierCost,
     JointLimitCost,
@@ -30,7 +31,7 @@ from .subtasks import (
     SubTask,
     SubTaskSum,
 )
-from .team import Follower, Leader, Team
+from ..team.graph import Follower, Leader, Team
 
 TOP_KEYS = {"name", "description", "duration", "dt", "integrator", "control_period", "leader_acceleration",
             "defaults", "leaders", "follower", "viewer"}
@@ -42,7 +43,7 @@ ANGLE = re.compile(r"^\s*([+-]?)\s*(\d+(?:\.\d*)?)?\s*\*?\s*pi\s*(?:/\s*(\d+(?:\
 
 def shipped_scenarios() -> dict[str, Path]:
     """Names and paths of the scenario files shipped with the package."""
-    folder = Path(str(files("robot_containment.scenarios")))
+    folder = Path(str(files("robot_containment.scenario") / "files"))
     return {p.stem: p for p in sorted(folder.glob("*.toml"))}
 
 

@@ -1,6 +1,6 @@
 """A meshcat server bound to 127.0.0.1 only that exits when its parent process is gone.
 
-Run as `python -m robot_containment.meshcat_server --parent PID`; it prints `zmq_url=...` and
+Run as `python -m robot_containment.viz.server --parent PID`; it prints `zmq_url=...` and
 `web_url=...` and then stays silent (meshcat's own logging goes to /dev/null, so that no unread
 pipe ever fills; see shared/notes/meshcat.md).
 """

@@ -15,10 +15,11 @@ from typing import Literal
 import numba
 import numpy as np
 
-from .controller import Controller
-from .errors import ConfigurationError
-from .references import Reference, Weights
-from .robot import Robot
+from ..control.controller import Controller
+from ..errors import ConfigurationError
+from ..control.references import Reference
+from .weights import Weights
+from ..model.robot import Robot
 
 LeaderAcceleration = Literal["model", "omit"]
 
