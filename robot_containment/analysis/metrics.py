@@ -8,14 +8,11 @@ import warnings
 
 import numpy as np
 
+from ..errors import StabilityBoundWarning
 from ..model.robot import Robot
 
 SUMMARY_TIMES = (0.0, 1.0, 2.0, 5.0, 10.0, 20.0)  # [s] times of `error_norm_at`
 HULL_TOLERANCE = 1e-3  # [m] "within 1 mm of the hull"
-
-
-class StabilityBoundWarning(UserWarning):
-    """phi_max does not satisfy the stability condition (10) along the run."""
 
 
 # ----------------------------------------------------------------- gravity / Jacobian bounds

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigurationError, StateError
+from ..errors import ConfigurationError, GravityBoundWarning, SingularityError, SingularityWarning, StateError
 from ..control.kernel.law import P_M, SCALARS, config_vector, control_law, output_layout, workspace_size
 from ..control.nonlinearity import Atan, Nonlinearity
 from ..model.robot import Robot
@@ -25,18 +25,6 @@ from ..control.subtasks import NoSubTask, SubTask, SubTaskSum
 
 
 _ndarray, _float = np.ndarray, np.dtype(np.float64)
-
-
-class SingularityError(StateError):
-    """J J^T is singular and the policy is to refuse rather than damp."""
-
-
-class SingularityWarning(UserWarning):
-    """The controller entered its damped region near a singular configuration."""
-
-
-class GravityBoundWarning(UserWarning):
-    """A torque bound is below the model's gravity torque: the paper's Omega < B fails."""
 
 
 @dataclass(frozen=True)

@@ -10,15 +10,14 @@ forward dynamics (ABA). All rigid-body terms come from Pinocchio.
 
 from __future__ import annotations
 
-import os
-import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import MeshNotFoundError, ModelError, StateError, TaskFrameError
+from ..errors import ModelError, StateError, TaskFrameError
+from .loading import load_model, shipped_urdf_dir
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 # The algorithms of the hot path, looked up once.
@@ -35,14 +34,6 @@ CONTROLLABLE_JOINTS = {
     "JointModelPZ": "prismatic",
     "JointModelPrismaticUnaligned": "prismatic",
 }
-
-
-def _shipped_urdf_dir() -> Path:
-    """The folder of the paper's URDF files: installed as `robot_containment/urdf/` (package
-    data mapped from the top-level `urdf/`), or `urdf/` of a source checkout."""
-    package = Path(__file__).resolve().parent.parent
-    installed = package / "urdf"
-    return installed if installed.is_dir() else package.parent / "urdf"
 
 
 def as_se3(placement) -> pin.SE3:
@@ -70,56 +61,6 @@ def as_se3(placement) -> pin.SE3:
             "a 4x4 homogeneous matrix or a dict {'xyz': [...], 'rpy': [...]}"
         )
     return pin.SE3(matrix)
-
-
-def _mesh_search_dirs(package_dirs: Sequence[str | Path]) -> list[Path]:
-    dirs = [Path(p) for p in package_dirs]
-    dirs += [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
-    return dirs
-
-
-def check_meshes(urdf_xml: str, base_dir: Path, package_dirs: Sequence[str | Path]) -> None:
-    """Raise `MeshNotFoundError` naming the paths tried for the first mesh that does not resolve."""
-    root = ET.fromstring(urdf_xml)
-    for mesh in root.iter("mesh"):
-        filename = mesh.get("filename", "")
-        if filename.startswith("package://"):
-            relative = filename[len("package://"):]
-            candidates = []
-            for d in _mesh_search_dirs(package_dirs):
-                candidates += [d / relative, d / relative.split("/", 1)[-1]]
-        elif filename.startswith("file://"):
-            candidates = [Path(filename[len("file://"):])]
-        else:
-            candidates = [base_dir / filename]
-        if not any(c.is_file() for c in candidates):
-            tried = ", ".join(str(c) for c in candidates) or "(no package folder given)"
-            raise MeshNotFoundError(
-                f"mesh '{filename}' cannot be resolved; tried: {tried}. Pass package_dirs=[folder "
-                "that holds the package] (or set ROS_PACKAGE_PATH), or load_geometry=False if you "
-                "do not need the viewer"
-            )
-
-
-def _continuous_as_revolute(xml: str) -> tuple[str, list[str]]:
-    """URDF `continuous` joints as `revolute` ones (one coordinate; Pinocchio would make a
-    continuous joint a two-coordinate (cos, sin) joint), with no position limits. Returns the
-    new text and the names of the joints changed; the limits are set to +-inf after parsing."""
-    root = ET.fromstring(xml)
-    changed = []
-    for joint in root.iter("joint"):
-        if joint.get("type") != "continuous":
-            continue
-        joint.set("type", "revolute")
-        limit = joint.find("limit")
-        if limit is None:
-            limit = ET.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
-        limit.set("lower", "-1")  # placeholders for the parser, replaced by -inf / +inf
-        limit.set("upper", "1")
-        changed.append(joint.get("name"))
-    if not changed:
-        return xml, []
-    return ET.tostring(root, encoding="unicode"), changed
 
 
 class Robot:
@@ -170,124 +111,67 @@ class Robot:
 
     # ---------------------------------------------------------------- loading
     @classmethod
-    def load(cls, source: str | Path, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs) -> "Robot":
-        """Load from a URDF path, a URDF string (starts with '<') or an example_robot_data name."""
-        text = str(source)
-        if text.lstrip().startswith("<"):
-            return cls.from_urdf_string(text, task_frame, task_axes, **kwargs)
-        path = Path(text)
-        if path.suffix.lower() in (".urdf", ".xml") or path.exists() or os.sep in text:
-            return cls.from_urdf(path, task_frame, task_axes, **kwargs)
-        return cls.from_example_robot_data(text, task_frame, task_axes, **kwargs)
-
-    @classmethod
-    def from_urdf(
+    def load(
         cls,
-        path: str | Path,
+        source: str | Path,
         task_frame: str | Sequence[str],
         task_axes: str = "xyz",
         *,
+        joints: Sequence[str] | None = None,
+        locked_joints: Sequence[str] = (),
+        locked_configuration: Mapping[str, float] | None = None,
         package_dirs: Sequence[str | Path] = (),
-        locked_joints: Sequence[str] = (),
         load_geometry: bool = True,
-        **kwargs,
+        name: str | None = None,
+        base_placement=None,
     ) -> "Robot":
-        """Load a URDF file; meshes resolve against `package_dirs`, ROS_PACKAGE_PATH and the file's folder."""
-        path = Path(path)
-        if not path.is_file():
-            shipped = _shipped_urdf_dir() / path.name
-            hint = f" A shipped model of that name exists: {shipped}." if shipped.is_file() else ""
-            raise ModelError(f"URDF file '{path}' does not exist; check the path.{hint}")
-        xml = path.read_text()
-        return cls._from_xml(
-            xml, str(path), path.parent, task_frame, task_axes, package_dirs, locked_joints, load_geometry, **kwargs
-        )
+        """Load from a URDF path, a URDF string (starts with '<') or an example_robot_data name.
+
+        Args:
+            source: The URDF file, the URDF text, or an example_robot_data robot name.
+            task_frame: The task frame (or several).
+            task_axes: World axes of the frames' positions that form X ("xz", "xyz", ...).
+            joints: Keep only these joints; every other one (a floating base included) is
+                locked at `locked_configuration` or the neutral configuration.
+            locked_joints: Joints to lock (when `joints` is not given).
+            locked_configuration: Positions of locked joints by name [rad or m].
+            package_dirs: Folders to resolve `package://` meshes in.
+            load_geometry: Also load the visual model (for the viewer).
+            name: The robot's name in messages and logs.
+            base_placement: Where the base sits in the world (SE3, 4x4 or {xyz, rpy}).
+
+        Returns:
+            The `Robot`.
+
+        Raises:
+            ModelError: The model cannot be loaded or controlled (the message says why).
+            TaskFrameError: The task frame or axes do not fit the model.
+        """
+        loaded = load_model(source, joints=joints, locked_joints=locked_joints, locked_configuration=locked_configuration,
+                            package_dirs=package_dirs, load_geometry=load_geometry, name=name)
+        return cls(loaded.model, task_frame, task_axes, name=loaded.name, visual_model=loaded.visual_model,
+                   base_placement=base_placement)
 
     @classmethod
-    def from_urdf_string(
-        cls,
-        xml: str,
-        task_frame: str | Sequence[str],
-        task_axes: str = "xyz",
-        *,
-        package_dirs: Sequence[str | Path] = (),
-        locked_joints: Sequence[str] = (),
-        load_geometry: bool = True,
-        **kwargs,
-    ) -> "Robot":
-        """Load a URDF given as text; relative mesh paths resolve against the working folder."""
-        return cls._from_xml(
-            xml, "<URDF string>", Path.cwd(), task_frame, task_axes, package_dirs, locked_joints, load_geometry, **kwargs
-        )
+    def from_urdf(cls, path: str | Path, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs) -> "Robot":
+        """`load` for a URDF file; meshes resolve against `package_dirs`, ROS_PACKAGE_PATH and the file's folder."""
+        if not Path(path).is_file():
+            return cls.load(str(Path(path)) if str(path).lower().endswith((".urdf", ".xml")) else f"{path}.urdf",
+                            task_frame, task_axes, **kwargs)
+        return cls.load(Path(path), task_frame, task_axes, **kwargs)
 
     @classmethod
-    def from_example_robot_data(
-        cls,
-        robot_name: str,
-        task_frame: str | Sequence[str],
-        task_axes: str = "xyz",
-        *,
-        locked_joints: Sequence[str] = (),
-        load_geometry: bool = True,
-        **kwargs,
-    ) -> "Robot":
-        """Load a model shipped by example_robot_data (e.g. 'panda', 'ur5'); meshes are local files."""
-        import example_robot_data as erd
-
-        try:
-            wrapper = erd.load(robot_name)
-        except Exception as exc:  # erd raises ValueError or ImportError depending on the version
-            raise ModelError(
-                f"'{robot_name}' is neither a URDF file nor an example_robot_data robot ({exc}); "
-                "give a path to a .urdf file or a name from example_robot_data.robots_loader.ROBOTS"
-            ) from exc
-        model, visual = wrapper.model, (wrapper.visual_model if load_geometry else None)
-        model, visual = cls._lock(model, visual, locked_joints, robot_name)
-        kwargs.setdefault("name", robot_name)
-        return cls(model, task_frame, task_axes, visual_model=visual, **kwargs)
+    def from_urdf_string(cls, xml: str, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs) -> "Robot":
+        """`load` for URDF text; relative mesh paths resolve against the working folder."""
+        if not xml.lstrip().startswith("<"):
+            raise ModelError("from_urdf_string: the text does not start with '<'; give the URDF's XML text")
+        return cls.load(xml, task_frame, task_axes, **kwargs)
 
     @classmethod
-    def _from_xml(
-        cls, xml, source, base_dir, task_frame, task_axes, package_dirs, locked_joints, load_geometry, **kwargs
-    ) -> "Robot":
-        try:
-            ET.fromstring(xml)
-        except ET.ParseError as exc:
-            raise ModelError(f"{source} is not well-formed XML ({exc}); fix the URDF") from exc
-        xml, continuous = _continuous_as_revolute(xml)
-        try:
-            model = pin.buildModelFromXML(xml)
-        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on bad URDF content
-            raise ModelError(f"{source} is not a valid URDF: {exc}") from exc
-        if continuous:
-            lower, upper = model.lowerPositionLimit, model.upperPositionLimit
-            for name in continuous:
-                index = model.joints[model.getJointId(name)].idx_q
-                lower[index], upper[index] = -np.inf, np.inf
-            model.lowerPositionLimit, model.upperPositionLimit = lower, upper
-        visual = None
-        if load_geometry:
-            check_meshes(xml, base_dir, package_dirs)
-            dirs = [str(d) for d in _mesh_search_dirs(package_dirs)] + [str(base_dir)]
-            visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
-        model, visual = cls._lock(model, visual, locked_joints, source)
-        return cls(model, task_frame, task_axes, visual_model=visual, **kwargs)
-
-    @staticmethod
-    def _lock(model, visual, locked_joints, source):
-        if not locked_joints:
-            return model, visual
-        ids = []
-        for joint in locked_joints:
-            if not model.existJointName(joint):
-                names = [n for n in model.names if n != "universe"]
-                raise ModelError(f"{source}: cannot lock joint '{joint}': no such joint; joints are {names}")
-            ids.append(model.getJointId(joint))
-        q_ref = pin.neutral(model)
-        if visual is None:
-            return pin.buildReducedModel(model, ids, q_ref), None
-        reduced, (reduced_visual,) = pin.buildReducedModel(model, [visual], ids, q_ref)
-        return reduced, reduced_visual
+    def from_example_robot_data(cls, robot_name: str, task_frame: str | Sequence[str], task_axes: str = "xyz",
+                                **kwargs) -> "Robot":
+        """`load` for a model shipped by example_robot_data (e.g. 'panda', 'ur5'); meshes are local files."""
+        return cls.load(robot_name, task_frame, task_axes, **kwargs)
 
     # ----------------------------------------------------------- validation
     def _check_joints(self, model: pin.Model) -> None:
@@ -518,5 +402,5 @@ def paper_robot(name: str, **kwargs) -> Robot:
     if spec is None:
         raise ModelError(f"'{name}' is not a paper arm; choose one of {[s.name for s in PAPER_ARMS]}")
     axes = "xz" if spec.plane == "vertical" else "xy"
-    return Robot.from_urdf(_shipped_urdf_dir() / f"{name}.urdf", "tip", axes, **kwargs)
+    return Robot.from_urdf(shipped_urdf_dir() / f"{name}.urdf", "tip", axes, **kwargs)
 

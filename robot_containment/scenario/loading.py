@@ -21,7 +21,8 @@ from ..errors import RobotContainmentError, ScenarioError
 from ..control.nonlinearity import Atan
 from ..control.references import Circle, Constant, Harmonic, MinimumJerk, Reference
 from ..team.weights import BlendedWeights, ConstantWeights, Weights
-from ..model.robot import Robot, _shipped_urdf_dir
+from ..model.loading import shipped_urdf_dir
+from ..model.robot import Robot
 from ..control.subtasks import (
     JointCombinationCost,
     JointLimitBarrierCost,
@@ -189,7 +190,7 @@ def parse_scenario(data: dict[str, Any], path: Path) -> Scenario:
 def _resolve_urdf(ctx: _Context, value, key: str) -> Path:
     if not isinstance(value, str):
         raise ctx.error(key, f"expected a path string, got {value!r}")
-    for candidate in (Path(value), ctx.path.parent / value, _shipped_urdf_dir() / value):
+    for candidate in (Path(value), ctx.path.parent / value, shipped_urdf_dir() / value):
         if candidate.is_file():
             return candidate
     raise ctx.error(key, f"URDF '{value}' not found (looked in the working folder, next to the scenario and in the shipped urdf/); fix the path")

@@ -29,16 +29,12 @@ import time
 
 import numpy as np
 
-from ..errors import RobotContainmentError
+from ..errors import ViewerError
 from ..analysis.metrics import hull_edges
 from ..viz.palette import FOLLOWER_COLOR, member_color
 from ..team.graph import Team
 
 AXIS = {"x": 0, "y": 1, "z": 2}
-
-
-class ViewerError(RobotContainmentError):
-    """The meshcat viewer could not start or reach its server."""
 
 
 def _hex(rgba) -> int:

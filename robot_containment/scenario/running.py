@@ -1,0 +1,88 @@
+"""Run a scenario end to end: build its team, simulate, summarise (no files, no viewer).
+
+    scenario = load_scenario("paper-sim")
+    outcome = run_scenario(scenario, duration=2.0)
+    outcome.summary["storage_function"], outcome.result.t
+
+The command (`cli.py`) and the studies (`study/`) both call `run_scenario`; writing files and
+showing a viewer are theirs.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..analysis.metrics import summarize
+from ..sim.loop import Result, simulate
+from ..team.graph import Team
+from .loading import Scenario
+
+
+@dataclass
+class RunOutcome:
+    """What `run_scenario` returns.
+
+    Attributes:
+        result: The logged signals (`Result`).
+        summary: The `summary.json` content.
+        team: The team that ran (its controllers hold the final state).
+        warnings: Every warning issued while building, running and summarising, in order.
+        wall_time_s: Wall time of the simulation alone [s].
+    """
+
+    result: Result
+    summary: dict[str, Any]
+    team: Team
+    warnings: list[warnings.WarningMessage] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    duration: float | None = None,
+    dt: float | None = None,
+    integrator: str | None = None,
+    control_period: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_step: Callable[[int, float, Result], None] | None = None,
+    team: Team | None = None,
+) -> RunOutcome:
+    """Build the scenario's team (unless `team` is given), simulate it and summarise the run.
+
+    Args:
+        scenario: A loaded scenario (`load_scenario`, `parse_scenario`).
+        duration: [s] Overrides the scenario's duration.
+        dt: [s] Overrides the integration step.
+        integrator: Overrides the integrator ("rk4" or "euler").
+        control_period: [s] Overrides the control period (sample-and-hold control).
+        progress: Called as progress(k, N) about every 1 % of the steps.
+        on_step: Called as on_step(k, t_k, result) at every step (e.g. a live viewer).
+        team: A team already built from this scenario (e.g. to show it in a viewer first).
+
+    Returns:
+        The `RunOutcome`.
+
+    Raises:
+        RobotContainmentError: Any of the package's errors (bad scenario content, divergence, ...).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        team = team if team is not None else scenario.build_team()
+        start = time.perf_counter()
+        result = simulate(
+            team,
+            duration if duration is not None else scenario.duration,
+            dt if dt is not None else scenario.dt,
+            integrator or scenario.integrator,
+            control_period if control_period is not None else scenario.control_period,
+            progress=progress,
+            on_step=on_step,
+        )
+        wall = time.perf_counter() - start
+        summary = summarize(result, team, scenario.name, wall)
+    return RunOutcome(result, summary, team, list(caught), wall)
