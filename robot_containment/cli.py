@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RobotContainmentError
-from .analysis.metrics import summarize
+from .analysis.summary import summarize
 from .scenario.loading import load_scenario, shipped_scenarios
 from .sim.loop import Result, simulate
 
@@ -52,8 +52,8 @@ def trajectory_arrays(result: Result) -> dict[str, np.ndarray]:
     for log in result.robots:
         for key in ("q", "qd", "X", "X_ref", "e", "tau_cmd", "tau_applied"):
             arrays[f"{log.name}_{key}"] = getattr(log, key)
-    if result.leader_weights is not None:
-        arrays["weights"] = result.leader_weights
+    for name, weights in result.weights.items():
+        arrays[f"{name}_weights"] = weights
     return arrays
 
 

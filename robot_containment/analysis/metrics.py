@@ -1,40 +1,13 @@
-"""Run metrics (SPEC section 6): hull distance, storage-function balance, bound (10), summary."""
+"""Metrics of a run (SPEC section 6): distance to convex hulls (degenerate hulls exact), hull
+outlines, and time-series helpers (settling time, last saturation)."""
 
 from __future__ import annotations
 
 import itertools
-import math
-import warnings
 
 import numpy as np
 
-from ..errors import StabilityBoundWarning
-from ..model.robot import Robot
-
-SUMMARY_TIMES = (0.0, 1.0, 2.0, 5.0, 10.0, 20.0)  # [s] times of `error_norm_at`
 HULL_TOLERANCE = 1e-3  # [m] "within 1 mm of the hull"
-
-
-# ----------------------------------------------------------------- gravity / Jacobian bounds
-def sample_configurations(robot: Robot, count: int = 512, seed: int = 0) -> np.ndarray:
-    """q = 0 (clipped into the limits) and `count` configurations uniform in the joint limits
-    (wide limits cut to +-pi), from a fixed seed."""
-    rng = np.random.default_rng(seed)
-    lower = np.maximum(robot.lower_limits, -np.pi)
-    upper = np.minimum(robot.upper_limits, np.pi)
-    samples = rng.uniform(lower, upper, size=(count, robot.dof))
-    return np.vstack([np.clip(np.zeros(robot.dof), lower, upper), samples])
-
-
-def max_gravity_torque(robot: Robot, configurations: np.ndarray | None = None) -> np.ndarray:
-    """Omega_i: the largest |G_i(q)| [N m] over `configurations` (default `sample_configurations`)."""
-    qs = sample_configurations(robot) if configurations is None else configurations
-    return np.max(np.abs([robot.gravity(q) for q in qs]), axis=0)
-
-
-def max_jacobian_entry(robot: Robot, configurations: np.ndarray) -> float:
-    """J_max = max |J_ji| over `configurations`."""
-    return float(max(np.abs(robot.task_jacobian(q)).max() for q in configurations))
 
 
 # ----------------------------------------------------------------- convex hull distance
@@ -144,125 +117,3 @@ def first_unsaturated(t: np.ndarray, saturated: np.ndarray) -> list[float]:
         idx = np.flatnonzero(column)
         out.append(0.0 if idx.size == 0 else float(t[min(idx[-1] + 1, len(t) - 1)]))
     return out
-
-
-# ----------------------------------------------------------------- stability bound (10)
-def stability_bounds(member, log, t: np.ndarray, after: tuple[float, ...] = (0.0,),
-                     configurations: np.ndarray | None = None) -> list[dict]:
-    """The right side of (10): (B_min - Omega_max - Upsilon) / (epsilon varpi_max J_max N_max),
-    one dict per start time in `after`.
-
-    Omega_max and J_max over sampled configurations and the run's (computed once); Upsilon is the
-    supremum over t >= after of max_i |(M zetadot + C zeta - J^T Lambda edot)_i| along the run
-    (SPEC typo 10).
-    """
-    controller, robot = member.controller, member.robot
-    qs = sample_configurations(robot) if configurations is None else configurations
-    qs = np.vstack([qs, log.q[:: max(1, len(t) // 200)]])
-    omega = float(max_gravity_torque(robot, qs).max())
-    j_max = max_jacobian_entry(robot, qs)
-    p = controller.nonlinearity
-    denominator = robot.task_dim * p.slope_bound * j_max * p.bound
-    b_min, phi_max = float(controller.torque_limit.min()), float(controller.phi.max())
-    bounds = []
-    for start in after:
-        mask = t >= start
-        upsilon = float(log.upsilon[mask].max()) if np.any(mask) else math.nan
-        bound = (b_min - omega - upsilon) / denominator
-        bounds.append({
-            "phi_max": phi_max,
-            "bound": bound,
-            "after_s": start,
-            "B_min": b_min,
-            "Omega_max": omega,
-            "Upsilon": upsilon,
-            "J_max": j_max,
-            "satisfied": bool(phi_max < bound),
-        })
-    return bounds
-
-
-# ----------------------------------------------------------------- summary
-def _error_norm_at(t: np.ndarray, e: np.ndarray) -> dict[str, float]:
-    norms = np.linalg.norm(e, axis=1)
-    out = {}
-    for time in SUMMARY_TIMES:
-        if time <= t[-1] + 1e-12:
-            out[f"{time:g}"] = float(norms[int(np.argmin(np.abs(t - time)))])
-    out[f"{t[-1]:g}"] = float(norms[-1])
-    return out
-
-
-def containment(result) -> dict | None:
-    """Follower distance to the leaders' hull over time and when it stays within 1 mm."""
-    follower = result.follower
-    if follower is None:
-        return None
-    vertices = np.stack([log.X for log in result.leaders], axis=1)
-    dist = hull_distance(follower.X, vertices)
-    return {
-        "hull_distance": dist,
-        "hull_distance_final": float(dist[-1]),
-        "hull_distance_max_after_1s": float(dist[result.t >= 1.0].max()) if result.t[-1] >= 1.0 else None,
-        "within_1mm_of_hull_from_s": settle_time(result.t, dist, HULL_TOLERANCE),
-        "containment_error_final": float(np.linalg.norm(follower.e[-1])),
-    }
-
-
-def summarize(result, team, scenario_name: str, wall_time_s: float) -> dict:
-    """The `summary.json` content (SPEC section 6; issue keys)."""
-    t = result.t
-    robots = []
-    for member, log in zip(team.members, result.robots):
-        saturated = np.abs(log.tau_cmd) > log.torque_limit
-        lower, upper = log.lower_limit, log.upper_limit
-        violation = np.maximum(np.maximum(lower - log.q.min(axis=0), log.q.max(axis=0) - upper), 0.0)
-        bound, bound_after = stability_bounds(member, log, t, after=(0.0, min(1.0, float(t[-1]))))
-        if not bound_after["satisfied"]:
-            warnings.warn(
-                f"robot '{log.name}': phi_max = {bound_after['phi_max']} violates the stability condition (10) "
-                f"(bound {bound_after['bound']:.3g} after t = 1 s); lower phi or raise the torque limit",
-                StabilityBoundWarning,
-                stacklevel=2,
-            )
-        robots.append(
-            {
-                "name": log.name,
-                "role": log.role,
-                "dof": int(log.q.shape[1]),
-                "error_norm_at": _error_norm_at(t, log.e),
-                "max_abs_commanded_torque": np.abs(log.tau_cmd).max(axis=0).tolist(),
-                "max_abs_applied_torque": np.abs(log.tau_applied).max(axis=0).tolist(),
-                "torque_limit": log.torque_limit.tolist(),
-                "saturated_fraction": saturated.mean(axis=0).tolist(),
-                "first_unsaturated_s": first_unsaturated(t, saturated),
-                "q_min": log.q.min(axis=0).tolist(),
-                "q_max": log.q.max(axis=0).tolist(),
-                "joint_limit_violation_max": violation.tolist(),
-                "min_manipulability": float(log.manipulability.min()),
-                "max_damping": float(log.damping.max()),
-                "stability_bound": {"phi_max": bound["phi_max"], "bound": bound["bound"], "details": bound,
-                                    "after_1s": bound_after},
-            }
-        )
-    V, residual = result.V, result.balance_residual
-    cont = containment(result)
-    summary = {
-        "scenario": scenario_name,
-        "duration_s": float(t[-1]),
-        "dt_s": result.dt,
-        "integrator": result.integrator,
-        "control_period_s": result.control_period,
-        "wall_time_s": wall_time_s,
-        "steps": len(t) - 1,
-        "robots": robots,
-        "storage_function": {
-            "V0": float(V[0]),
-            "V_final": float(V[-1]),
-            "max_increase": float(np.max(V - np.minimum.accumulate(V))),
-            "balance_residual_max": float(np.abs(residual).max()),
-        },
-    }
-    if cont is not None:
-        summary["containment"] = {k: v for k, v in cont.items() if k != "hull_distance"}
-    return summary

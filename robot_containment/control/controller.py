@@ -1,11 +1,24 @@
 """The bounded-input task-space controller of eq. (6)-(8) for one robot (SPEC section 2).
 
-    controller = Controller(robot, phi=1.0, lam=1.0, sigma=1.0, torque_limit=20.0,
-                            subtask=JointCombinationCost(robot.dof))
+    robot = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=[...])
+    controller = Controller(robot)                      # gains sized for a 1 ms loop, limits kept
     step = controller.compute(q, qd, x_ref, xd_ref, xdd_ref)
-    send(step.tau_applied)
+    send(step.tau_applied)                              # S(tau_cmd) of (2); step.tau_cmd is (8)
 
-The same class drives leaders and followers: only the reference differs.
+The same class drives leaders and followers: only the reference differs. The law itself is the
+compiled kernel (`control/kernel/`); this class validates, owns the constants, calls
+Pinocchio's algorithms (crba, computeGeneralizedGravity, computeCoriolisMatrix: each once per
+step) and turns the kernel's status into errors and warnings.
+
+Joint-limit guard (default on for joints with finite URDF limits). Near a limit the guard makes
+the joint a task row of highest priority: when joint j is beyond its boundary b_j (a margin
+inside the limit) and the law without the guard would move it further out, the law is solved
+with column j of J removed and zeta_j = -(q_j - b_j), and the torque gains the row's term
+-(dP(e_j) Phi_j P(e_j) + Lambda_j qd_j) with e_j = q_j - b_j. While the reduced Jacobian has full
+rank the task is still tracked exactly and the paper's storage function, extended by the limit
+rows, decreases between guard switches (the guarantee of Theorem 1 holds for the extended task);
+at a switch V jumps by the logged `storage_jump`. When the reduced task is singular (task and
+limit conflict) the limit wins: the task rows are damped, and a `JointLimitWarning` names the joint.
 """
 
 from __future__ import annotations
@@ -13,18 +26,32 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
-from ..errors import ConfigurationError, GravityBoundWarning, SingularityError, SingularityWarning, StateError
-from ..control.kernel.law import P_M, SCALARS, config_vector, control_law, output_layout, workspace_size
-from ..control.nonlinearity import Atan, Nonlinearity
+from ..errors import (
+    ConfigurationError,
+    DiscreteTimeWarning,
+    GravityBoundWarning,
+    JointLimitWarning,
+    SingularityError,
+    SingularityWarning,
+    StateError,
+)
+from ..model.bounds import max_gravity_torque
 from ..model.robot import Robot
-from ..control.saturation import Saturation
-from ..control.subtasks import NoSubTask, SubTask, SubTaskSum
+from .gains import Gains, per_entry, sampled_stability
+from .kernel.binding import STATUS_DAMPED, STATUS_LIMIT, STATUS_NONFINITE, STATUS_SINGULAR, LawBinding
+from .nonlinearity import Atan, Nonlinearity
+from .saturation import Saturation
+from .subtasks import JointLimitCost, NoSubTask, SubTask, SubTaskSum
 
-
-_ndarray, _float = np.ndarray, np.dtype(np.float64)
+DEFAULT_POSTURE_GAIN = 1.0  # k of the default limit-centring sub-task (19)
+SIGNALS = ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi", "X", "limit_active")
+SCALARS = ("manipulability", "damping", "dissipation", "storage_rate", "upsilon", "kinetic_storage",
+           "potential_storage", "storage_jump")
 
 
 @dataclass(frozen=True)
@@ -43,252 +70,367 @@ class SingularityPolicy:
     max_damping: float = 0.05  # [m]
 
     def __post_init__(self) -> None:
-        if not (self.threshold > 0 and math.isfinite(self.threshold)):
-            raise ConfigurationError(f"SingularityPolicy: threshold = {self.threshold} must be > 0")
-        if not (self.max_damping >= 0 and math.isfinite(self.max_damping)):
-            raise ConfigurationError(f"SingularityPolicy: max_damping = {self.max_damping} must be >= 0")
+        if not (isinstance(self.threshold, (int, float)) and math.isfinite(self.threshold) and self.threshold > 0):
+            raise ConfigurationError(f"SingularityPolicy: threshold = {self.threshold!r} must be > 0", key="threshold",
+                                     value=self.threshold)
+        if not (isinstance(self.max_damping, (int, float)) and math.isfinite(self.max_damping) and self.max_damping >= 0):
+            raise ConfigurationError(f"SingularityPolicy: max_damping = {self.max_damping!r} must be >= 0",
+                                     key="max_damping", value=self.max_damping)
 
 
-def _per_entry(value, size: int, name: str, what: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(size, float(arr))
-    if arr.shape != (size,):
-        raise ConfigurationError(f"{name} has {arr.size} entries; give a scalar or one value per {what} ({size})")
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ConfigurationError(f"{name} = {arr} must be positive and finite (Section IV)")
-    return arr
+@dataclass(frozen=True)
+class JointLimitGuard:
+    """Where the joint-limit guard acts (see the module docstring).
+
+    Attributes:
+        margin: Fraction of each joint's range between the limit and the guard boundary.
+        max_margin: [rad or m] Upper bound of that distance.
+        gain: Phi_j = Lambda_j = gain * Sigma_j of the limit rows (None: 1).
+    """
+
+    margin: float = 0.1
+    max_margin: float = 0.1
+    gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        for label in ("margin", "max_margin", "gain"):
+            value = getattr(self, label)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigurationError(f"JointLimitGuard: {label} = {value!r} must be a positive number", key=label,
+                                         value=value)
+        if self.margin >= 0.5:
+            raise ConfigurationError(f"JointLimitGuard: margin = {self.margin} must be below 0.5 of the range",
+                                     key="margin", value=self.margin)
+
+    def boundaries(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) guard boundaries; -inf/+inf for unbounded joints."""
+        bounded = np.isfinite(lower) & np.isfinite(upper)
+        span = np.where(bounded, upper - lower, 0.0)
+        distance = np.minimum(self.margin * span, self.max_margin)
+        return np.where(bounded, lower + distance, -np.inf), np.where(bounded, upper - distance, np.inf)
 
 
 class ControlStep:
-    """The signals of one `Controller.compute` call, as views on the controller's buffer.
+    """The signals of one `Controller.compute` call, as views on the controller's output buffer.
 
-    The arrays are overwritten by the next call: `copy()` keeps them.
-    tau_cmd (8), tau_applied = S(tau_cmd) (2), e, edot (5), zeta, zetadot (6), phi = qd - zeta,
-    delta (Delta of (8)), psi (the sub-task vector); scalars listed in `law.SCALARS`.
+    The arrays are overwritten by the next call: `copy()` keeps them. tau_cmd (8),
+    tau_applied = S(tau_cmd) (2), e, edot (5), zeta, zetadot (6), phi = qd - zeta, delta (Delta of
+    (8)), psi (the sub-task vector), X (the task position), limit_active (-1/0/+1 per joint); the
+    scalars of `SCALARS` are properties.
     """
 
-    def __init__(self, buffer: np.ndarray, layout: dict) -> None:
-        self._buffer, self._layout = buffer, layout
-        for name in ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi"):
-            setattr(self, name, buffer[layout[name]])
+    tau_cmd: np.ndarray
+    tau_applied: np.ndarray
+    e: np.ndarray
+    edot: np.ndarray
+    zeta: np.ndarray
+    zetadot: np.ndarray
+    phi: np.ndarray
+    delta: np.ndarray
+    psi: np.ndarray
+    X: np.ndarray
+    limit_active: np.ndarray
 
-    def copy(self) -> dict[str, np.ndarray | float]:
+    def __init__(self, law: LawBinding) -> None:
+        self._law = law
+        for name in SIGNALS:
+            setattr(self, name, law.signal(name))
+        self._scalars = {name: law.signal(name) for name in SCALARS}
+
+    def __getattr__(self, name: str) -> float:
+        scalars = self.__dict__.get("_scalars", {})
+        if name in scalars:
+            return float(scalars[name])
+        raise AttributeError(name)
+
+    def copy(self) -> dict[str, Any]:
         """A dict of copies of every signal."""
-        signals = {k: getattr(self, k).copy() for k in ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi")}
-        signals.update({k: getattr(self, k) for k in SCALARS if k != "finite"})
+        signals: dict[str, Any] = {k: getattr(self, k).copy() for k in SIGNALS}
+        signals.update({k: float(v) for k, v in self._scalars.items()})
         return signals
 
 
-def _scalar(name: str) -> property:
-    return property(lambda self: float(self._buffer[self._layout[name]]), doc=f"The scalar signal '{name}'.")
-
-
-for _name in SCALARS:
-    setattr(ControlStep, _name, _scalar(_name))
+def default_subtask(robot: Robot) -> SubTask:
+    """The default sub-task: the limit cost (19) over the joints with finite limits (none if no
+    joint is bounded)."""
+    if np.any(robot.bounded):
+        return JointLimitCost.from_robot(robot, DEFAULT_POSTURE_GAIN)
+    return NoSubTask(robot.dof)
 
 
 class Controller:
-    """Eq. (6)-(8) with saturation (2) for one robot.
+    """Eq. (6)-(8) with saturation (2) and the joint-limit guard, for one robot.
 
-    robot        -- the `Robot` (its Pinocchio model is the controller's model)
-    phi          -- Phi, positive, scalar or one per task axis
-    lam          -- Lambda, positive, scalar or one per task axis
-    sigma        -- Sigma, positive, scalar or one per joint
-    torque_limit -- B [N m], scalar or per joint; None takes the URDF effort limits
-    nonlinearity -- P (default `Atan(1)`)
-    subtask      -- null-space `SubTask` (default none)
-    singularity  -- `SingularityPolicy`
+    Args:
+        robot: The `Robot` (its Pinocchio model is the controller's model).
+        gains: A `Gains`; default `Gains.for_robot(robot, control_period, q=q_reference)`.
+        phi: Phi, positive, scalar or one per task axis (overrides `gains`).
+        lam: Lambda, positive, scalar or one per task axis (overrides `gains`).
+        sigma: Sigma, positive, scalar or one per joint (overrides `gains`).
+        torque_limit: B [N m], scalar or per joint; None takes the URDF effort limits.
+        nonlinearity: P (default `Atan(1)`).
+        subtask: The null-space `SubTask`; None: `default_subtask(robot)` (limit centring).
+        singularity: The `SingularityPolicy`.
+        limit_guard: A `JointLimitGuard`, True (the default guard), False (none); None: the default
+            guard when the robot has joints with finite limits.
+        control_period: [s] The period at which `compute` is called (or the simulation step):
+            sizes the default gains and the discrete-time check.
+        q_reference: [rad] The configuration at which default gains and the checks are evaluated
+            (default: `robot.reference_configuration()`).
+
+    Raises:
+        ConfigurationError: A gain, bound or option is invalid (the message names it).
+
+    Warns:
+        DiscreteTimeWarning: A gain makes the sampled loop oscillatory or unstable at
+            `control_period` (names the joint and a safe value).
+        GravityBoundWarning: A torque bound is below the largest gravity torque of its joint.
     """
 
     def __init__(
         self,
         robot: Robot,
         *,
-        phi=1.0,
-        lam=1.0,
-        sigma=1.0,
-        torque_limit=None,
+        gains: Gains | None = None,
+        phi: Any = None,
+        lam: Any = None,
+        sigma: Any = None,
+        torque_limit: Any = None,
         nonlinearity: Nonlinearity | None = None,
         subtask: SubTask | None = None,
         singularity: SingularityPolicy | None = None,
+        limit_guard: JointLimitGuard | bool | None = None,
+        control_period: float = 1e-3,
+        q_reference: Any = None,
     ) -> None:
         if not isinstance(robot, Robot):
-            raise ConfigurationError(f"Controller needs a Robot, got {type(robot).__name__}; build one with Robot.load(...)")
+            raise ConfigurationError(f"Controller needs a Robot, got {type(robot).__name__}; build one with "
+                                     "Robot.load(...)", value=type(robot).__name__)
+        if isinstance(control_period, bool) or not isinstance(control_period, (int, float)) or not (
+                math.isfinite(control_period) and control_period > 0):
+            raise ConfigurationError(f"robot '{robot.name}': control_period = {control_period!r} must be a positive "
+                                     "number of seconds", robot=robot.name, key="control_period", value=control_period)
         self.robot = robot
+        self.control_period = float(control_period)
         n, m = robot.dof, robot.task_dim
-        self.phi = _per_entry(phi, m, "phi (Phi)", "task axis")
-        self.lam = _per_entry(lam, m, "lam (Lambda)", "task axis")
-        self.sigma = _per_entry(sigma, n, "sigma (Sigma)", "joint")
-        if torque_limit is None:
-            limits = robot.effort_limits
-            if not np.all(np.isfinite(limits)) or np.any(limits <= 0):
-                raise ConfigurationError(
-                    f"robot '{robot.name}': the URDF effort limits {limits} are not all positive; "
-                    "pass torque_limit=<scalar or per-joint list> [N m]"
-                )
+        if q_reference is None:
+            self.q_reference = robot.reference_configuration()
         else:
-            limits = _per_entry(torque_limit, n, "torque_limit (B) [N m]", "joint")
-        self.saturation = Saturation(limits)
-        self.nonlinearity = nonlinearity or Atan(1.0)
+            robot.check_state(q_reference)
+            self.q_reference = np.asarray(q_reference, dtype=float)
+        if gains is None and (phi is None or lam is None or sigma is None):
+            gains = Gains.for_robot(robot, self.control_period, q=self.q_reference)
+        self.phi = per_entry(phi if phi is not None else gains.phi, m, "phi (Phi)", "task axis")  # type: ignore[union-attr]
+        self.lam = per_entry(lam if lam is not None else gains.lam, m, "lam (Lambda)", "task axis")  # type: ignore[union-attr]
+        self.sigma = per_entry(sigma if sigma is not None else gains.sigma, n, "sigma (Sigma)", "joint")  # type: ignore[union-attr]
+        self.saturation = Saturation(self._torque_limits(torque_limit), robot=robot.name, joints=robot.joint_names)
+        self.nonlinearity = nonlinearity if nonlinearity is not None else Atan(1.0)
         if not isinstance(self.nonlinearity, Nonlinearity):
-            raise ConfigurationError("nonlinearity must be a Nonlinearity (e.g. Atan(b)) or a CustomNonlinearity")
-        self.subtask = subtask or NoSubTask(n)
+            raise ConfigurationError("nonlinearity must be a Nonlinearity (e.g. Atan(b)) or a CustomNonlinearity",
+                                     robot=robot.name, key="nonlinearity")
+        self.subtask = subtask if subtask is not None else default_subtask(robot)
+        if not isinstance(self.subtask, SubTask):
+            raise ConfigurationError(f"subtask must be a SubTask, got {type(self.subtask).__name__}",
+                                     robot=robot.name, key="subtask")
         if self.subtask.dof != n:
-            raise ConfigurationError(f"the sub-task is for {self.subtask.dof} joints, robot '{robot.name}' has {n}")
+            raise ConfigurationError(f"the sub-task is for {self.subtask.dof} joints, robot '{robot.name}' has {n}",
+                                     robot=robot.name, key="subtask", value=self.subtask.dof)
         self.singularity = singularity or SingularityPolicy()
-        (H, c), self._python_subtasks = self._split_subtask(self.subtask)
-        self._user_p = not isinstance(self.nonlinearity, Atan)
-        b = np.full(m, self.nonlinearity.b if isinstance(self.nonlinearity, Atan) else 1.0)
-        self._cfg = config_vector(
-            robot.rows, self.phi, self.lam, b, self.sigma, limits, H, c, self._user_p,
-            self.singularity.max_damping**2, self.singularity.threshold**2,
-        )
-        self._layout = output_layout(n, m)
-        self._out = np.zeros(self._layout["size"])
-        self._psi_extra = np.zeros((n + 1, n))
-        self._user_values = np.zeros((2, m))
+        if limit_guard is None:
+            limit_guard = bool(np.any(robot.bounded))
+        if limit_guard is True:
+            limit_guard = JointLimitGuard()
+        self.limit_guard: JointLimitGuard | None = limit_guard or None
+        (H, c), self.python_subtasks = self._split_subtask(self.subtask)
+        self.law = LawBinding(robot.task, robot.data, self._constants(H, c), self._nonlinearity_callback())
+        self.step = ControlStep(self.law)
+        self._bind, self._evaluate = self.law.bind, self.law.evaluate
+        self._q, self._qd, self._ref = self.law.q, self.law.qd, self.law.ref
+        self._model, self._data = robot.model, robot.data
         self._zero_task = np.zeros(m)
-        self._shape_q, self._shape_v, self._shape_x = (robot.model.nq,), (n,), (m,)
-        self._work = np.zeros(workspace_size(n, m))
-        self._ptrs = self._addresses()
-        self.step = ControlStep(self._out, self._layout)
         self._warned_singular = False
+        self._warned_joints: set[int] = set()
+        self._check_sampled_stability()
         self._check_gravity_bound()
 
-    def _addresses(self) -> np.ndarray:
-        """Sizes and addresses of the buffers the kernel reads and writes (see `law.control_law`).
+    # ------------------------------------------------------------ set-up
+    def _torque_limits(self, torque_limit: Any) -> np.ndarray:
+        robot = self.robot
+        if torque_limit is not None:
+            return per_entry(torque_limit, robot.dof, "torque_limit (B) [N m]", "joint")
+        limits = robot.effort_limits
+        bad = [name for name, b in zip(robot.joint_names, limits) if not (np.isfinite(b) and b > 0)]
+        if bad:
+            raise ConfigurationError(
+                f"robot '{robot.name}': the URDF effort limits of joints {bad} are not positive ({limits.tolist()}); "
+                "pass torque_limit=<scalar or per-joint list> [N m]",
+                robot=robot.name, joint=bad[0], key="torque_limit", value=limits.tolist())
+        return limits
 
-        M and C are Pinocchio's own column-major buffers, refreshed in place by CRBA and
-        computeCoriolisMatrix; the frames' placements likewise. References are kept on `self`
-        so that every address stays valid for the controller's lifetime.
-        """
-        robot, data = self.robot, self.robot.data
-        self._frames = robot.frame_buffers()
-        buffers = [(data.M, "F"), (data.C, "F"), (data.g, "C"), (robot._X, "C"), (self._cfg, "C"), (self._out, "C"),
-                   (self._psi_extra, "C"), (self._user_values, "C"), (self._work, "C")]
-        for rotation, translation, offset in self._frames:
-            buffers += [(rotation, "F"), (translation, "C"), (offset, "C")]
-        for array, order in buffers:
-            if array.dtype != np.float64 or not array.flags[f"{order}_CONTIGUOUS"]:
-                raise ConfigurationError(
-                    f"a Pinocchio buffer has an unexpected memory layout ({array.shape}, {array.dtype}); this "
-                    "Pinocchio version is not supported by the compiled law: please report it"
-                )
-        self._buffers = buffers
-        header = [robot.dof, robot.task_dim, len(robot.frame_ids), self._cfg.size, self._out.size, self._work.size]
-        assert len(header) == P_M
-        return np.array(header + [a.ctypes.data for a, _ in buffers], dtype=np.int64)
+    def _constants(self, H: np.ndarray, c: np.ndarray) -> dict[str, Any]:
+        robot, n = self.robot, self.robot.dof
+        b = self.nonlinearity.atan_scale()
+        if self.limit_guard is not None:
+            lower, upper = self.limit_guard.boundaries(robot.lower_limits, robot.upper_limits)
+            guard_gain = self.limit_guard.gain * self.sigma
+        else:
+            lower, upper, guard_gain = np.full(n, -np.inf), np.full(n, np.inf), np.ones(n)
+        return {
+            "phi": self.phi, "lam": self.lam, "b": np.full(robot.task_dim, 1.0 if b is None else b),
+            "sigma": self.sigma, "limits": self.saturation.limits, "H": H, "c": c,
+            "guard_lower": lower, "guard_upper": upper, "guard_phi": guard_gain, "guard_lam": guard_gain,
+            "mu_max2": self.singularity.max_damping**2, "det_threshold": self.singularity.threshold**2,
+        }
+
+    def _nonlinearity_callback(self) -> Any:
+        if self.nonlinearity.atan_scale() is not None:
+            return None
+        p = self.nonlinearity
+        return lambda e: (p.value(e), p.derivative(e))
 
     @staticmethod
-    def _split_subtask(subtask: SubTask):
+    def _split_subtask(subtask: SubTask) -> tuple[tuple[np.ndarray, np.ndarray], list[tuple[float, SubTask]]]:
         if isinstance(subtask, SubTaskSum):
             return subtask.split()
         form = subtask.quadratic_form()
         if form is not None:
-            return form, []
+            return (np.asarray(form[0], dtype=float), np.asarray(form[1], dtype=float)), []
         return (np.zeros((subtask.dof, subtask.dof)), np.zeros(subtask.dof)), [(1.0, subtask)]
 
-    def _check_gravity_bound(self) -> None:
-        from ..analysis.metrics import max_gravity_torque
+    def _check_sampled_stability(self) -> None:
+        robot, q = self.robot, self.q_reference
+        check = sampled_stability(robot.mass_matrix(q), robot.task_jacobian(q), self.gains, self.control_period)
+        self.sampled_stability = check
+        if not check.stable:
+            joint = robot.joint_names[check.joint]
+            verdict = "unstable" if check.product >= 2.0 else "oscillatory"
+            warnings.warn(DiscreteTimeWarning(
+                f"robot '{robot.name}': at a control period of {self.control_period:g} s the gains make the sampled "
+                f"loop {verdict} (T lambda_max = {check.product:.3g} > 1, led by joint '{joint}' whose inertia is "
+                f"{robot.mass_matrix(q)[check.joint, check.joint]:.3g} kg m^2); "
+                + (f"scale every sigma by {check.safe_scale:.3g} (sigma = {check.safe_sigma:.3g} for that joint), "
+                   if check.safe_scale > 0 else "lower lam (Lambda alone is too fast), ")
+                + "use a shorter period, or the defaults (Gains.for_robot)",
+                robot=robot.name, joint=joint, value=check.product, safe_sigma=check.safe_sigma), stacklevel=3)
 
+    def _check_gravity_bound(self) -> None:
         omega = max_gravity_torque(self.robot)
         low = np.flatnonzero(omega >= self.saturation.limits)
         if low.size:
             names = [self.robot.joint_names[i] for i in low]
-            warnings.warn(
-                f"robot '{self.robot.name}': torque bound B {self.saturation.limits[low]} N m is not above the "
-                f"largest gravity torque {np.round(omega[low], 3)} N m of joints {names}; the paper's "
-                "condition Omega < B fails and the arm may not hold itself up: raise torque_limit",
-                GravityBoundWarning,
-                stacklevel=3,
-            )
+            warnings.warn(GravityBoundWarning(
+                f"robot '{self.robot.name}': torque bound B {self.saturation.limits[low]} N m is not above the largest "
+                f"gravity torque {np.round(omega[low], 3)} N m of joints {names}; the paper's condition Omega < B "
+                "fails and the arm may not hold itself up: raise torque_limit",
+                robot=self.robot.name, joint=names[0], value=omega[low].tolist()), stacklevel=3)
+
+    # ------------------------------------------------------------ properties
+    @property
+    def gains(self) -> Gains:
+        """The gains in use."""
+        return Gains(self.phi, self.lam, self.sigma)
 
     @property
     def torque_limit(self) -> np.ndarray:
         """B [N m]."""
         return self.saturation.limits
 
-    def compute(self, q, qd, x_ref, xd_ref=None, xdd_ref=None) -> ControlStep:
-        """Commanded torque (8) and applied torque (2) for the state (q, qd) and the reference
-        (X_ref [m], Xd_ref [m/s], Xdd_ref [m/s^2]); None derivatives are zero.
+    # ------------------------------------------------------------ the step
+    def compute(self, q: Any, qd: Any, x_ref: Any, xd_ref: Any = None, xdd_ref: Any = None, *, t: float = 0.0) -> ControlStep:
+        """Commanded torque (8) and applied torque (2) for the state (q [rad], qd [rad/s]) and the
+        reference (X_ref [m], Xd_ref [m/s], Xdd_ref [m/s^2]); None derivatives are zero. `t` [s]
+        is the time for time-varying sub-tasks.
 
-        Also leaves the robot's X, J, Jdot, M, C, G at this state (one call of each algorithm).
+        Returns:
+            The `ControlStep` (views overwritten by the next call).
+
+        Raises:
+            StateError: An input has the wrong size, is complex or is not finite (named).
+            SingularityError: J J^T is singular and the policy refuses to damp.
         """
         if xd_ref is None:
             xd_ref = self._zero_task
         if xdd_ref is None:
             xdd_ref = self._zero_task
-        if not (type(q) is _ndarray and type(qd) is _ndarray and type(x_ref) is _ndarray
-                and type(xd_ref) is _ndarray and type(xdd_ref) is _ndarray
-                and q.shape == self._shape_q and qd.shape == self._shape_v and x_ref.shape == self._shape_x
-                and xd_ref.shape == self._shape_x and xdd_ref.shape == self._shape_x
-                and q.dtype == _float and qd.dtype == _float and x_ref.dtype == _float
-                and xd_ref.dtype == _float and xdd_ref.dtype == _float):
-            q, qd = self._as_vector(q, self._shape_q, "q"), self._as_vector(qd, self._shape_v, "qd")
-            x_ref = self._as_vector(x_ref, self._shape_x, "x_ref")
-            xd_ref = self._as_vector(xd_ref, self._shape_x, "xd_ref")
-            xdd_ref = self._as_vector(xdd_ref, self._shape_x, "xdd_ref")
-        return self.compute_validated(q, qd, x_ref, xd_ref, xdd_ref)
-
-    def compute_validated(self, q, qd, x_ref, xd_ref, xdd_ref) -> ControlStep:
-        """`compute` for inputs known to be float64 vectors of the right sizes (the simulation's
-        own buffers); non-finite values are still caught."""
-        robot = self.robot
-        robot.evaluate_terms(q, qd)
-        if self._python_subtasks:
-            self._evaluate_python_subtasks(q)
-        if self._user_p:
-            e = robot.task_position(q) - x_ref
-            self._user_values[0] = self.nonlinearity.value(e)
-            self._user_values[1] = self.nonlinearity.derivative(e)
-        if control_law(self._ptrs, robot._J6, robot._dJ6, q, qd, x_ref, xd_ref, xdd_ref):
-            self._handle_exception(q, qd, x_ref, xd_ref, xdd_ref)
+        if self._bind(q, qd, x_ref, xd_ref, xdd_ref):
+            self._bind_normalised(q, qd, x_ref, xd_ref, xdd_ref)
+        model, data, q_in, qd_in = self._model, self._data, self._q, self._qd
+        pin.crba(model, data, q_in)
+        pin.computeGeneralizedGravity(model, data, q_in)
+        pin.computeCoriolisMatrix(model, data, q_in, qd_in)
+        if self.python_subtasks:
+            self.evaluate_python_subtasks(q_in, qd_in, t)
+        status = self._evaluate()
+        if status:
+            self.handle_status(status, q_in, qd_in, self._ref)
         return self.step
 
-    def _as_vector(self, value, shape, label):
-        """`value` as a float64 vector of `shape`; a clear error otherwise (cheap when it already is)."""
-        if type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64:
-            return value
-        arr = np.ascontiguousarray(value, dtype=float)
-        if arr.shape != shape:
-            robot = self.robot
-            if label.startswith("x"):
-                raise StateError(
-                    f"robot '{robot.name}': the reference (X, Xd, Xdd) needs {shape[0]} entries each "
-                    f"(task axes '{robot.task_axes}' of {list(robot.task_frames)}), got {label} of shape {arr.shape}"
-                )
-            raise StateError(
-                f"robot '{robot.name}': {label} has shape {arr.shape}, expected {shape} (joints {robot.joint_names})"
-            )
-        return arr
+    def _bind_normalised(self, q: Any, qd: Any, x_ref: Any, xd_ref: Any, xdd_ref: Any) -> None:
+        robot, n, m = self.robot, self.robot.dof, self.robot.task_dim
+        values = []
+        for label, value, size in (("q", q, n), ("qd", qd, n), ("x_ref", x_ref, m), ("xd_ref", xd_ref, m),
+                                   ("xdd_ref", xdd_ref, m)):
+            if np.iscomplexobj(value):
+                raise StateError(f"robot '{robot.name}': {label} is complex; give real values", robot=robot.name,
+                                 key=label, value=value)
+            try:
+                arr = np.ascontiguousarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise StateError(f"robot '{robot.name}': {label} = {value!r} is not a vector of numbers",
+                                 robot=robot.name, key=label) from None
+            if arr.shape != (size,):
+                what = (f"the reference needs {m} entries (task axes '{robot.task_axes}' of {list(robot.task_frames)})"
+                        if label.startswith("x") else f"expected ({n},) (joints {robot.joint_names})")
+                raise StateError(f"robot '{robot.name}': {label} has shape {arr.shape}; {what}", robot=robot.name,
+                                 key=label, value=arr.shape)
+            values.append(arr)
+        if self._bind(*values):  # pragma: no cover - normalised arrays always bind
+            raise StateError(f"robot '{robot.name}': the inputs cannot be read as float64 vectors", robot=robot.name)
 
-    def _evaluate_python_subtasks(self, q) -> None:
-        self._psi_extra[:] = 0.0
-        for weight, task in self._python_subtasks:
-            self._psi_extra[0] += weight * task.psi(q)
-            self._psi_extra[1:] += weight * task.psi_jacobian(q)
+    def evaluate_python_subtasks(self, q: np.ndarray, qd: np.ndarray, t: float) -> None:
+        """Psi and Psi_dot of the sub-tasks that are not quadratic, into the law's buffer."""
+        extra = self.law.psi_extra
+        extra[:] = 0.0
+        for weight, task in self.python_subtasks:
+            extra[0] += weight * task.psi(q, t)
+            extra[1] += weight * task.psi_rate(q, qd, t)
 
-    def _handle_exception(self, q, qd, x_ref, xd_ref, xdd_ref) -> None:
-        name = self.robot.name
+    def handle_status(self, status: int, q: np.ndarray, qd: np.ndarray, ref: np.ndarray, t: float | None = None) -> None:
+        """Errors and warnings for a non-zero kernel status (see `control/kernel/binding.py`)."""
+        robot = self.robot
+        name = robot.name
+        when = "" if t is None else f" at t = {t:.4f} s"
         state = f"q = {np.array2string(np.asarray(q), precision=4)}"
-        manip = self.step.manipulability
-        if self._out[-1] == 1.0 and self.singularity.max_damping > 0.0:  # damped, finite
-            if not self._warned_singular:
-                self._warned_singular = True
-                warnings.warn(
-                    f"robot '{name}': near-singular task Jacobian at {state} (manipulability {manip:.2e} < "
-                    f"{self.singularity.threshold:.1e}); damping J J^T with mu^2 = {self.step.damping:.2e}",
-                    SingularityWarning,
-                    stacklevel=3,
-                )
-            return
-        for label, vec in (("q", q), ("qd", qd), ("x_ref", x_ref), ("xd_ref", xd_ref), ("xdd_ref", xdd_ref)):
-            if not np.all(np.isfinite(vec)):
-                raise StateError(f"robot '{name}': {label} has non-finite entries: {np.asarray(vec)}")
-        if self.singularity.max_damping == 0.0 or manip < self.singularity.threshold:
+        if status & STATUS_NONFINITE:
+            for label, vec in (("q", q), ("qd", qd), ("x_ref", ref[0]), ("xd_ref", ref[1]), ("xdd_ref", ref[2])):
+                if not np.all(np.isfinite(vec)):
+                    raise StateError(f"robot '{name}'{when}: {label} has non-finite entries: {np.asarray(vec)}",
+                                     robot=name, key=label, value=np.asarray(vec).tolist())
+            raise StateError(f"robot '{name}'{when}: the control law produced non-finite torques at {state}",
+                             robot=name, value=np.asarray(q).tolist())
+        if status & STATUS_SINGULAR:
             raise SingularityError(
-                f"robot '{name}': J J^T is singular at {state} (manipulability {manip:.2e}); use a "
-                "SingularityPolicy with max_damping > 0 or keep the arm away from this pose"
-            )
-        raise StateError(f"robot '{name}': the control law produced non-finite torques at {state}")
+                f"robot '{name}'{when}: J J^T is singular at {state} (manipulability {self.step.manipulability:.2e}); "
+                "use a SingularityPolicy with max_damping > 0 or keep the arm away from this pose",
+                robot=name, value=np.asarray(q).tolist())
+        if status & STATUS_DAMPED and not self._warned_singular and self.step.damping > 0:
+            self._warned_singular = True
+            warnings.warn(SingularityWarning(
+                f"robot '{name}'{when}: near-singular task Jacobian at {state} (manipulability "
+                f"{self.step.manipulability:.2e} < {self.singularity.threshold:.1e}); damping J J^T with mu^2 = "
+                f"{self.step.damping:.2e}", robot=name, value=np.asarray(q).tolist()), stacklevel=3)
+        if status & STATUS_LIMIT:
+            for j in np.flatnonzero(self.step.limit_active):
+                if int(j) in self._warned_joints:
+                    continue
+                self._warned_joints.add(int(j))
+                joint = robot.joint_names[j]
+                side = "lower" if self.step.limit_active[j] < 0 else "upper"
+                limit = (robot.lower_limits if side == "lower" else robot.upper_limits)[j]
+                warnings.warn(JointLimitWarning(
+                    f"robot '{name}'{when}: joint '{joint}' reached its {side} limit guard (q = {q[j]:.4f}, limit "
+                    f"{limit:.4f}); the limit wins over the task there", robot=name, joint=joint,
+                    value=float(q[j])), stacklevel=3)
+
+    def __repr__(self) -> str:
+        return f"Controller(robot='{self.robot.name}', dof={self.robot.dof}, task_dim={self.robot.task_dim})"

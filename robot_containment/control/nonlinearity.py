@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 
 import numpy as np
@@ -10,25 +11,31 @@ import numpy as np
 from ..errors import ConfigurationError
 
 
-class Nonlinearity:
+class Nonlinearity(ABC):
     """Interface: `value(e)` = P(e), `derivative(e)` = dP/de (diagonal entries), `bound` = N = sup p,
     `slope_bound` = varpi = sup dp/dx (used by the stability condition (10))."""
 
     bound: float
     slope_bound: float
 
+    @abstractmethod
     def value(self, e: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """P(e), per component."""
 
+    @abstractmethod
     def derivative(self, e: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """dP/de, per component (the diagonal of the Jacobian)."""
+
+    def atan_scale(self) -> float | None:
+        """b when P(e) = b atan(e) (then the compiled law evaluates it), else None."""
+        return None
 
 
 class Atan(Nonlinearity):
     """p(x) = b atan(x), 0 < b <= 1; dp/dx = b / (1 + x^2); N = b pi / 2; varpi = b (Section IV)."""
 
     def __init__(self, b: float = 1.0) -> None:
-        if not (0.0 < b <= 1.0) or not math.isfinite(b):
+        if isinstance(b, bool) or not isinstance(b, (int, float)) or not (0.0 < b <= 1.0) or not math.isfinite(b):
             raise ConfigurationError(f"Atan: b = {b} is outside (0, 1]; the properties of Section IV need 0 < b <= 1")
         self.b = float(b)
         self.bound = self.b * math.pi / 2.0
@@ -39,6 +46,9 @@ class Atan(Nonlinearity):
 
     def derivative(self, e: np.ndarray) -> np.ndarray:
         return self.b / (1.0 + np.square(e))
+
+    def atan_scale(self) -> float:
+        return self.b
 
     def __repr__(self) -> str:
         return f"Atan(b={self.b})"

@@ -7,9 +7,10 @@ acceleration [m/s^2] at time t [s].
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
+from typing import Any
 
-import numba
 import numpy as np
 
 from ..errors import ConfigurationError, StateError
@@ -17,36 +18,35 @@ from ..errors import ConfigurationError, StateError
 Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-@numba.njit(cache=True)
-def _harmonic(t, params, out):
-    """x_j = o_j + a_j sin(w_j t + p_j) and its two derivatives; params rows: o, a, w, p."""
-    for j in range(params.shape[1]):
-        o, a, w, p = params[0, j], params[1, j], params[2, j], params[3, j]
-        s, c = math.sin(w * t + p), math.cos(w * t + p)
-        out[0, j] = o + a * s
-        out[1, j] = a * w * c
-        out[2, j] = -a * w * w * s
-
-
-def _vector(value, name: str, size: int | None = None) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
+def _vector(value: Any, name: str, size: int | None = None) -> np.ndarray:
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} = {value!r} must be a list of finite numbers", key=name, value=value) from None
     if arr.ndim != 1 or (size is not None and arr.shape != (size,)) or not np.all(np.isfinite(arr)):
         want = f"{size} finite numbers" if size is not None else "a list of finite numbers"
-        raise ConfigurationError(f"{name} = {value!r} must be {want}")
+        raise ConfigurationError(f"{name} = {value!r} must be {want}", key=name, value=value)
     return arr
 
 
-class Reference:
+class Reference(ABC):
     """A desired trajectory X_d(t) with analytic derivatives."""
 
     dim: int
 
+    @abstractmethod
     def sample(self, t: float) -> Sample:
-        raise NotImplementedError
+        """(X_d [m], Xd_d [m/s], Xdd_d [m/s^2]) at time t [s]."""
 
     def sample_into(self, t: float, out: np.ndarray) -> None:
-        """Write (x, xd, xdd) at t into the rows of `out` (3, dim): the simulation's hot path."""
+        """Write (x, xd, xdd) at t into the rows of `out` (3, dim)."""
         out[0], out[1], out[2] = self.sample(t)
+
+    def harmonic_form(self) -> np.ndarray | None:
+        """(4, dim) rows offset, amplitude, rate [rad/s], phase [rad] when X_d(t) is
+        offset + amplitude sin(rate t + phase) per component (the compiled integrator then
+        evaluates it without Python), else None."""
+        return None
 
 
 class Constant(Reference):
@@ -57,8 +57,11 @@ class Constant(Reference):
         self.dim = len(self.point)
         self._zero = np.zeros(self.dim)
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         return self.point.copy(), self._zero.copy(), self._zero.copy()
+
+    def harmonic_form(self) -> np.ndarray:
+        return np.vstack([self.point, self._zero, self._zero, self._zero])
 
 
 class Harmonic(Reference):
@@ -81,13 +84,13 @@ class Harmonic(Reference):
         """The paper's form (17): [c_x + a sin(rate t), c_y + b cos(rate t)]."""
         return cls(center, semi_axes, rate, [0.0, math.pi / 2])
 
-    def sample(self, t):
-        out = np.empty((3, self.dim))
-        _harmonic(float(t), self._params, out)
-        return out[0], out[1], out[2]
+    def sample(self, t: float) -> Sample:
+        o, a, w, p = self._params
+        s, c = np.sin(w * t + p), np.cos(w * t + p)
+        return o + a * s, a * w * c, -a * w * w * s
 
-    def sample_into(self, t, out):
-        _harmonic(float(t), self._params, out)
+    def harmonic_form(self) -> np.ndarray:
+        return self._params.copy()
 
 
 class Circle(Harmonic):
@@ -106,7 +109,14 @@ class MinimumJerk(Reference):
     """Rest-to-rest quintic segments through `waypoints` at `times` (held before and after)."""
 
     def __init__(self, waypoints: Sequence[Sequence[float]], times: Sequence[float]):
-        self.points = np.asarray(waypoints, dtype=float)
+        try:
+            self.points = np.asarray(waypoints, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigurationError("minimum-jerk waypoints must be a list of points of equal length (finite numbers)",
+                                     key="waypoints", value=waypoints) from None
+        if self.points.ndim != 2 or not np.all(np.isfinite(self.points)):
+            raise ConfigurationError("minimum-jerk waypoints must be a list of points of equal length (finite numbers)",
+                                     key="waypoints", value=waypoints)
         self.times = _vector(times, "minimum-jerk times [s]")
         if self.points.ndim != 2 or len(self.points) != len(self.times) or len(self.times) < 2:
             raise ConfigurationError("minimum-jerk reference needs >= 2 waypoints and one time per waypoint")
@@ -114,7 +124,7 @@ class MinimumJerk(Reference):
             raise ConfigurationError(f"minimum-jerk times {self.times} must increase strictly")
         self.dim = self.points.shape[1]
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         if t <= self.times[0] or t >= self.times[-1]:
             p = self.points[0] if t <= self.times[0] else self.points[-1]
             return p.copy(), np.zeros(self.dim), np.zeros(self.dim)
@@ -134,7 +144,7 @@ class CallableReference(Reference):
     def __init__(self, function: Callable[[float], Sample], dim: int):
         self.function, self.dim = function, dim
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         x, xd, xdd = (np.asarray(v, dtype=float) for v in self.function(t))
         if x.shape != (self.dim,) or xd.shape != (self.dim,) or xdd.shape != (self.dim,):
             raise StateError(f"reference function gave shapes {x.shape}, {xd.shape}, {xdd.shape}; expected ({self.dim},) each")

@@ -13,14 +13,16 @@ class Saturation:
     `limits` [N m] holds one positive, finite B_i per joint.
     """
 
-    def __init__(self, limits: np.ndarray) -> None:
+    def __init__(self, limits: np.ndarray, *, robot: str | None = None, joints: list[str] | None = None) -> None:
         limits = np.asarray(limits, dtype=float)
         if limits.ndim != 1 or not np.all(np.isfinite(limits)) or np.any(limits <= 0):
             raise ConfigurationError(
                 f"torque limits {limits} must be one positive, finite value per joint [N m]; "
-                "pass torque_limit=<scalar or per-joint list> when the URDF has no effort limits"
+                "pass torque_limit=<scalar or per-joint list> when the URDF has no effort limits",
+                robot=robot, value=limits.tolist(),
             )
         self.limits = limits  # [N m]
+        self.robot, self.joints = robot, joints
 
     def apply(self, tau: np.ndarray) -> np.ndarray:
         """The applied torque S(tau) [N m]."""

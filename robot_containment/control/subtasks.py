@@ -1,52 +1,71 @@
-"""Null-space sub-tasks (Section VI): Psi = -k grad f(q), and dPsi/dq = -k Hessian f(q).
+"""Null-space sub-tasks (Section VI): Psi = -k grad f(q, t), and its exact time derivative.
 
-Every sub-task exposes `cost(q)`, `gradient(q)` (of f), `hessian(q)` (the gradient's Jacobian,
-needed for the exact zetadot), a `gain` k, and `psi(q)`, `psi_jacobian(q)`. Quadratic costs
-also expose `quadratic_form()`, so the controller evaluates them inside its compiled law.
+Every sub-task is a differentiable cost f(q, t) and exposes, with a uniform interface:
+- `cost(q, t)`, `gradient(q, t)` (of f), `hessian(q, t)` (the gradient's Jacobian in q);
+- `gradient_rate(q, qd, t)` = d/dt grad f along the motion = H qd + d/dt|q grad f (what the exact
+  zetadot needs; the default uses the Hessian, sub-tasks may give a cheaper exact formula);
+- `gain` k, `psi(q, t)` = -k grad f and `psi_rate(q, qd, t)` = -k gradient_rate;
+- `quadratic_form()` -> (H, c) with k grad f = H q - c when f is a quadratic in q that does not
+  depend on t: the controller then evaluates it inside its compiled law (no Python per step).
 """
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import ConfigurationError
 
 
 def _check_gain(gain: float, name: str) -> float:
-    if not math.isfinite(gain) or gain < 0:
-        raise ConfigurationError(f"{name}: gain k = {gain} must be finite and >= 0 (Psi = -k grad f)")
+    if isinstance(gain, bool) or not isinstance(gain, (int, float)) or not math.isfinite(gain) or gain < 0:
+        raise ConfigurationError(f"{name}: gain k = {gain!r} must be finite and >= 0 (Psi = -k grad f)", key="gain",
+                                 value=gain)
     return float(gain)
 
 
-class SubTask:
-    """A differentiable cost f(q) whose negative gradient, times `gain`, is Psi (Section VI)."""
+class SubTask(ABC):
+    """A differentiable cost f(q, t) whose negative gradient, times `gain`, is Psi (Section VI)."""
 
     gain: float = 1.0
     dof: int
 
-    def cost(self, q: np.ndarray) -> float:
-        raise NotImplementedError
+    @abstractmethod
+    def cost(self, q: np.ndarray, t: float = 0.0) -> float:
+        """f(q, t)."""
 
-    def gradient(self, q: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+    @abstractmethod
+    def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """grad_q f(q, t)."""
 
-    def hessian(self, q: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+    @abstractmethod
+    def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """d grad_q f / dq (n x n)."""
+
+    def gradient_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """d/dt grad f(q(t), t) = hessian(q, t) qd (+ the explicit time derivative, if any)."""
+        return self.hessian(q, t) @ qd
 
     def quadratic_form(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """(H, c) with gain * grad f = H q - c for all q, or None when f is not quadratic."""
+        """(H, c) with gain * grad f = H q - c for all q and t, or None when f is not such a quadratic."""
         return None
 
-    def psi(self, q: np.ndarray) -> np.ndarray:
+    def psi(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         """Psi = -k grad f (Section VI)."""
-        return -self.gain * self.gradient(q)
+        return -self.gain * self.gradient(q, t)
 
-    def psi_jacobian(self, q: np.ndarray) -> np.ndarray:
+    def psi_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """dPsi/dt = -k d/dt grad f."""
+        return -self.gain * self.gradient_rate(q, qd, t)
+
+    def psi_jacobian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         """dPsi/dq = -k Hessian f."""
-        return -self.gain * self.hessian(q)
+        return -self.gain * self.hessian(q, t)
 
 
 class QuadraticSubTask(SubTask):
@@ -56,13 +75,13 @@ class QuadraticSubTask(SubTask):
     r: np.ndarray
     offset: float = 0.0
 
-    def cost(self, q: np.ndarray) -> float:
+    def cost(self, q: np.ndarray, t: float = 0.0) -> float:
         return float(0.5 * q @ self.Q @ q - self.r @ q + self.offset)
 
-    def gradient(self, q: np.ndarray) -> np.ndarray:
+    def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         return self.Q @ q - self.r
 
-    def hessian(self, q: np.ndarray) -> np.ndarray:
+    def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         return self.Q.copy()
 
     def quadratic_form(self) -> tuple[np.ndarray, np.ndarray]:
@@ -86,15 +105,18 @@ class JointCombinationCost(QuadraticSubTask):
     Note (SPEC): it is zero at the stretched, singular pose; it smooths the posture.
     """
 
-    def __init__(self, dof: int, scale: float = 0.005, coefficients: Sequence[float] = (1.0, -2.0, 1.0), gain: float = 1.0):
+    def __init__(self, dof: int, scale: float = 0.005, coefficients: Sequence[float] = (1.0, -2.0, 1.0),
+                 gain: float = 1.0) -> None:
         c = np.asarray(coefficients, dtype=float)
-        if c.ndim != 1 or len(c) == 0 or len(c) > dof:
+        if c.ndim != 1 or len(c) == 0 or len(c) > dof or not np.all(np.isfinite(c)):
             raise ConfigurationError(
-                f"JointCombinationCost: {len(c)} coefficients do not fit {dof} joints; give at most {dof}"
-            )
+                f"JointCombinationCost: {len(c)} coefficients do not fit {dof} joints; give at most {dof} finite numbers",
+                key="coefficients", value=list(np.atleast_1d(c)))
         if not math.isfinite(scale) or scale < 0:
-            raise ConfigurationError(f"JointCombinationCost: scale = {scale} must be finite and >= 0")
-        self.dof, self.scale, self.coefficients, self.gain = dof, float(scale), c, _check_gain(gain, "JointCombinationCost")
+            raise ConfigurationError(f"JointCombinationCost: scale = {scale} must be finite and >= 0", key="scale",
+                                     value=scale)
+        self.dof, self.scale, self.coefficients = dof, float(scale), c
+        self.gain = _check_gain(gain, "JointCombinationCost")
         windows = np.zeros((dof - len(c) + 1, dof))
         for i in range(windows.shape[0]):
             windows[i, i : i + len(c)] = c
@@ -102,127 +124,145 @@ class JointCombinationCost(QuadraticSubTask):
         self.r = np.zeros(dof)
 
 
-def _limits(lower, upper, dof: int, name: str) -> tuple[np.ndarray, np.ndarray]:
-    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    if lower.shape != (dof,) or upper.shape != (dof,):
-        raise ConfigurationError(f"{name}: limits need {dof} entries each")
-    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(upper > lower)):
+def _limits(lower: Sequence[float], upper: Sequence[float], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, bounded mask); unbounded joints (an infinite limit) are skipped by the costs."""
+    lower_arr, upper_arr = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    if lower_arr.ndim != 1 or lower_arr.shape != upper_arr.shape:
+        raise ConfigurationError(f"{name}: give one lower and one upper limit per joint", key="limits")
+    bounded = np.isfinite(lower_arr) & np.isfinite(upper_arr)
+    if np.any(np.isnan(lower_arr)) or np.any(np.isnan(upper_arr)) or np.any(upper_arr[bounded] <= lower_arr[bounded]):
         raise ConfigurationError(
-            f"{name}: joint limits lower={lower}, upper={upper} must be finite with lower < upper; "
-            "give limits in the URDF or pass lower=/upper="
-        )
-    return lower, upper
+            f"{name}: joint limits lower={lower_arr}, upper={upper_arr} need lower < upper for bounded joints; "
+            "fix the URDF limits or pass lower=/upper=", key="limits", value=[lower_arr.tolist(), upper_arr.tolist()])
+    return lower_arr, upper_arr, bounded
 
 
 class JointLimitCost(QuadraticSubTask):
-    """Eq. (19): f = 1/2 sum_j ((q_j - q_mid_j) / (q_max_j - q_min_j))^2, q_mid the range's centre."""
+    """Eq. (19): f = 1/2 sum_j ((q_j - q_mid_j) / (q_max_j - q_min_j))^2 over the bounded joints,
+    q_mid the range's centre; joints without finite limits are skipped."""
 
-    def __init__(self, lower: Sequence[float], upper: Sequence[float], gain: float = 1.0):
-        self.dof = len(lower)
-        self.lower, self.upper = _limits(lower, upper, self.dof, "JointLimitCost")
+    def __init__(self, lower: Sequence[float], upper: Sequence[float], gain: float = 1.0) -> None:
+        self.lower, self.upper, self.bounded = _limits(lower, upper, "JointLimitCost")
+        self.dof = len(self.lower)
         self.gain = _check_gain(gain, "JointLimitCost")
-        span2 = (self.upper - self.lower) ** 2
-        mid = 0.5 * (self.lower + self.upper)
-        self.Q = np.diag(1.0 / span2)
-        self.r = mid / span2
-        self.offset = float(0.5 * np.sum(mid**2 / span2))
+        span2 = np.where(self.bounded, (self.upper - self.lower) ** 2, 1.0)
+        mid = np.where(self.bounded, 0.5 * (self.lower + self.upper), 0.0)
+        weight = np.where(self.bounded, 1.0 / span2, 0.0)
+        self.Q = np.diag(weight)
+        self.r = weight * mid
+        self.offset = float(0.5 * np.sum(weight * mid**2))
 
     @classmethod
-    def from_robot(cls, robot, gain: float = 1.0) -> "JointLimitCost":
+    def from_robot(cls, robot: Any, gain: float = 1.0) -> "JointLimitCost":
+        """(19) with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain)
 
 
 class JointLimitBarrierCost(SubTask):
     """A limit cost whose gradient grows without bound towards the limits:
-    f = sum_j span_j^2 / (4 (q_max_j - q_j)(q_j - q_min_j)), minimal (= 1 per joint) at mid-range.
+    f = sum_j span_j^2 / (4 (q_max_j - q_j)(q_j - q_min_j)), minimal (= 1 per joint) at mid-range,
+    over the bounded joints.
 
     Within `margin` (fraction of the span) of a limit, and beyond it, f continues as the
     second-order Taylor polynomial taken at that point, so Psi stays finite if a joint overshoots.
     """
 
-    def __init__(self, lower: Sequence[float], upper: Sequence[float], gain: float = 1.0, margin: float = 0.02):
-        self.dof = len(lower)
-        self.lower, self.upper = _limits(lower, upper, self.dof, "JointLimitBarrierCost")
+    def __init__(self, lower: Sequence[float], upper: Sequence[float], gain: float = 1.0, margin: float = 0.02) -> None:
+        self.lower, self.upper, self.bounded = _limits(lower, upper, "JointLimitBarrierCost")
+        self.dof = len(self.lower)
         self.gain = _check_gain(gain, "JointLimitBarrierCost")
         if not 0 < margin < 0.5:
-            raise ConfigurationError(f"JointLimitBarrierCost: margin = {margin} must be in (0, 0.5)")
-        self.span = self.upper - self.lower
-        self.q_low = self.lower + margin * self.span
-        self.q_high = self.upper - margin * self.span
+            raise ConfigurationError(f"JointLimitBarrierCost: margin = {margin} must be in (0, 0.5)", key="margin",
+                                     value=margin)
+        lo = np.where(self.bounded, self.lower, -1.0)
+        hi = np.where(self.bounded, self.upper, 1.0)
+        self._lo, self._hi = lo, hi
+        self.span = hi - lo
+        self.q_low = lo + margin * self.span
+        self.q_high = hi - margin * self.span
 
-    def _terms(self, q: np.ndarray):
-        u, v = self.upper - q, q - self.lower
+    def _terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        u, v = self._hi - q, q - self._lo
         p, s = u * v, v - u
         R2 = self.span**2
         return R2 / (4 * p), R2 * s / (4 * p**2), R2 * (p + s**2) / (2 * p**3)
 
-    def _evaluate(self, q: np.ndarray):
-        q = np.asarray(q, dtype=float)
+    def _evaluate(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q = np.where(self.bounded, np.asarray(q, dtype=float), 0.0)
         anchor = np.clip(q, self.q_low, self.q_high)
         f, g, h = self._terms(anchor)
         d = q - anchor
-        return f + g * d + 0.5 * h * d**2, g + h * d, h
+        mask = self.bounded.astype(float)
+        return mask * (f + g * d + 0.5 * h * d**2), mask * (g + h * d), mask * h
 
-    def cost(self, q):
+    def cost(self, q: np.ndarray, t: float = 0.0) -> float:
         return float(np.sum(self._evaluate(q)[0]))
 
-    def gradient(self, q):
+    def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         return self._evaluate(q)[1]
 
-    def hessian(self, q):
+    def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         return np.diag(self._evaluate(q)[2])
 
+    def gradient_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
+        return self._evaluate(q)[2] * qd
+
     @classmethod
-    def from_robot(cls, robot, gain: float = 1.0, margin: float = 0.02) -> "JointLimitBarrierCost":
+    def from_robot(cls, robot: Any, gain: float = 1.0, margin: float = 0.02) -> "JointLimitBarrierCost":
+        """The barrier with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain, margin)
+
+
+class _Kinematics:
+    """Joint Jacobians and their rate of a robot's model on a private Pinocchio data."""
+
+    def __init__(self, robot: Any) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+
+    def at(self, q: np.ndarray, qd: np.ndarray) -> None:
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, np.ascontiguousarray(q, dtype=float),
+                                               np.ascontiguousarray(qd, dtype=float))
+        pin.updateFramePlacements(self.model, self.data)
 
 
 class ManipulabilityCost(SubTask):
     """f = -w(q), w = sqrt(det(J J^T)) (Yoshikawa), for the robot's task Jacobian.
 
-    grad w_i = w/2 tr(A^-1 dA/dq_i) with dJ/dq_i from Pinocchio's Jacobian time variation along
-    the unit velocity e_i (exact). The Hessian is a central difference of that exact gradient
-    (step 1e-6 rad, error ~1e-11): the one place where the package differentiates numerically.
+    grad w_i = w/2 tr(A^-1 dA/dq_i) with dJ/dq_i = Jdot along the unit velocity e_i (exact, from
+    Pinocchio's Jacobian time variation). The Hessian is a central difference of that exact
+    gradient (step 1e-6 rad, error ~1e-11): the one place where the package differentiates
+    numerically.
     """
 
-    def __init__(self, robot, gain: float = 1.0, step: float = 1e-6):
-        import pinocchio as pin
+    def __init__(self, robot: Any, gain: float = 1.0, step: float = 1e-6) -> None:
+        self.robot, self.dof, self.step = robot, robot.dof, step
+        self.gain = _check_gain(gain, "ManipulabilityCost")
+        self._evaluator = robot.task.evaluator(robot.model.createData())
 
-        self._pin = pin
-        self.robot, self.dof, self.gain, self.step = robot, robot.dof, _check_gain(gain, "ManipulabilityCost"), step
-        self._data = robot.model.createData()
-
-    def _jacobians(self, q: np.ndarray):
-        pin, m, d, r = self._pin, self.robot.model, self._data, self.robot
+    def _jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.dof
-        J = np.zeros((r.task_dim, n))
-        dJ = np.zeros((n, r.task_dim, n))
-        k = len(r.task_axes)
         eye = np.eye(n)
-        pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
-        for f, fid in enumerate(r.frame_ids):
-            J[k * f : k * f + k] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[r.axis_rows]
+        J = self._evaluator.at(self.robot.model, q, eye[0])[1].copy()
+        dJ = np.empty((n, self.robot.task_dim, n))
         for i in range(n):
-            pin.computeJointJacobiansTimeVariation(m, d, q, eye[i])
-            for f, fid in enumerate(r.frame_ids):
-                dJ6 = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-                dJ[i, k * f : k * f + k] = dJ6[r.axis_rows]
+            dJ[i] = self._evaluator.at(self.robot.model, q, eye[i])[2]
         return J, dJ
 
-    def cost(self, q):
-        J, _ = self._jacobians(q)
-        return -math.sqrt(max(np.linalg.det(J @ J.T), 0.0))
+    def cost(self, q: np.ndarray, t: float = 0.0) -> float:
+        J = self.robot.task_jacobian(q)
+        return -math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
 
-    def gradient(self, q):
+    def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         J, dJ = self._jacobians(np.asarray(q, dtype=float))
         A = J @ J.T
-        w = math.sqrt(max(np.linalg.det(A), 0.0))
+        w = math.sqrt(max(float(np.linalg.det(A)), 0.0))
         Ainv = np.linalg.inv(A)
         dA = dJ @ J.T + np.swapaxes(dJ @ J.T, 1, 2)
         return -0.5 * w * np.einsum("ij,kji->k", Ainv, dA)
 
-    def hessian(self, q):
+    def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         H = np.empty((self.dof, self.dof))
         for i in range(self.dof):
@@ -230,6 +270,95 @@ class ManipulabilityCost(SubTask):
             dq[i] = self.step
             H[:, i] = (self.gradient(q + dq) - self.gradient(q - dq)) / (2 * self.step)
         return 0.5 * (H + H.T)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+OrientationTarget = np.ndarray | Callable[[float], tuple[np.ndarray, np.ndarray]]
+
+
+class OrientationCost(SubTask):
+    """Hold a frame's orientation in the null space: f = 1/2 |r|^2, r = log3(R_d(t)^T R(q)).
+
+    With omega = Jw qd the frame's angular velocity (world) and omega_d the target's:
+        d r / dt  = Jlog3(r) R^T (omega - omega_d)     (Jlog3 = pinocchio.Jlog3, the inverse right Jacobian)
+        grad f    = Jw^T R r                            (Jlog3(r)^T r = r)
+        d/dt grad = Jw_dot^T R r + Jw^T ([omega]x R r + R d r/dt)
+    all exact. The Hessian is d/dt grad with omega_d = 0 along each unit velocity e_i (Jw_dot from
+    Pinocchio's Jacobian time variation), so it is exact as well.
+
+    Args:
+        robot: The `Robot`.
+        frame: The frame whose orientation is held (default: the first task frame).
+        target: A rotation matrix R_d (fixed), or a function t -> (R_d, omega_d [rad/s], world);
+            default: the frame's orientation at `robot.reference_configuration()`.
+        gain: k of Psi = -k grad f [1/s].
+    """
+
+    def __init__(self, robot: Any, frame: str | None = None, target: OrientationTarget | None = None,
+                 gain: float = 1.0) -> None:
+        self.robot, self.dof = robot, robot.dof
+        self.gain = _check_gain(gain, "OrientationCost")
+        name = frame or robot.task_frames[0]
+        if not robot.model.existFrame(name):
+            raise ConfigurationError(f"OrientationCost: frame '{name}' does not exist in robot '{robot.name}'",
+                                     robot=robot.name, value=name)
+        self.frame = name
+        self._frame_id = robot.model.getFrameId(name)
+        parent = robot.model.frames[self._frame_id].parentJoint
+        self._support = np.zeros(robot.dof)
+        for j in robot.model.supports[parent][1:]:
+            jm = robot.model.joints[j]
+            self._support[jm.idx_v : jm.idx_v + jm.nv] = 1.0
+        self._kinematics = _Kinematics(robot)
+        if target is None:
+            q0 = robot.reference_configuration()
+            self._kinematics.at(q0, np.zeros(robot.dof))
+            target = np.array(self._kinematics.data.oMf[self._frame_id].rotation)
+        if callable(target):
+            self._target: Callable[[float], tuple[np.ndarray, np.ndarray]] = target
+        else:
+            R_d = np.asarray(target, dtype=float)
+            if R_d.shape != (3, 3) or not np.allclose(R_d.T @ R_d, np.eye(3), atol=1e-9) or np.linalg.det(R_d) < 0:
+                raise ConfigurationError("OrientationCost: target must be a 3x3 rotation matrix or a function "
+                                         "t -> (R_d, omega_d)", key="target", value=np.asarray(target).tolist())
+            zero = np.zeros(3)
+            self._target = lambda t: (R_d, zero)
+
+    def _state(self, q: np.ndarray, qd: np.ndarray, t: float):
+        self._kinematics.at(q, qd)
+        d = self._kinematics.data
+        R = np.array(d.oMf[self._frame_id].rotation)
+        parent_columns = self._support
+        Jw = np.array(d.J[3:]) * parent_columns
+        dJw = np.array(d.dJ[3:]) * parent_columns
+        R_d, omega_d = self._target(t)
+        r = pin.log3(np.asarray(R_d).T @ R)
+        return R, Jw, dJw, r, np.asarray(omega_d, dtype=float)
+
+    def cost(self, q: np.ndarray, t: float = 0.0) -> float:
+        _, _, _, r, _ = self._state(q, np.zeros(self.dof), t)
+        return float(0.5 * r @ r)
+
+    def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
+        R, Jw, _, r, _ = self._state(q, np.zeros(self.dof), t)
+        return Jw.T @ R @ r
+
+    def _rate(self, q: np.ndarray, qd: np.ndarray, t: float, target_motion: bool) -> np.ndarray:
+        R, Jw, dJw, r, omega_d = self._state(q, qd, t)
+        omega = Jw @ qd
+        relative = omega - omega_d if target_motion else omega
+        r_dot = pin.Jlog3(pin.exp3(r)) @ R.T @ relative
+        return dJw.T @ R @ r + Jw.T @ (_skew(omega) @ R @ r + R @ r_dot)
+
+    def gradient_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
+        return self._rate(q, qd, t, target_motion=True)
+
+    def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
+        eye = np.eye(self.dof)
+        return np.column_stack([self._rate(q, eye[i], t, target_motion=False) for i in range(self.dof)])
 
 
 class CallableSubTask(SubTask):
@@ -242,64 +371,67 @@ class CallableSubTask(SubTask):
         hessian: Callable[[np.ndarray], np.ndarray],
         cost: Callable[[np.ndarray], float] | None = None,
         gain: float = 1.0,
-    ):
+    ) -> None:
         self.dof, self._gradient, self._hessian, self._cost = dof, gradient, hessian, cost
         self.gain = _check_gain(gain, "CallableSubTask")
         q = np.zeros(dof)
         g, h = np.asarray(gradient(q), dtype=float), np.asarray(hessian(q), dtype=float)
         if g.shape != (dof,) or h.shape != (dof, dof):
             raise ConfigurationError(
-                f"CallableSubTask: gradient gave shape {g.shape} and hessian {h.shape}; expected ({dof},) and ({dof}, {dof})"
-            )
+                f"CallableSubTask: gradient gave shape {g.shape} and hessian {h.shape}; expected ({dof},) and ({dof}, {dof})",
+                value=[g.shape, h.shape])
 
-    def cost(self, q):
+    def cost(self, q: np.ndarray, t: float = 0.0) -> float:
         if self._cost is None:
             raise ConfigurationError("CallableSubTask: no cost function was given")
         return float(self._cost(q))
 
-    def gradient(self, q):
+    def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         return np.asarray(self._gradient(q), dtype=float)
 
-    def hessian(self, q):
+    def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         return np.asarray(self._hessian(q), dtype=float)
 
 
 class SubTaskSum(SubTask):
     """f = sum_i w_i k_i f_i, with gain 1 (each member keeps its own gain)."""
 
-    def __init__(self, tasks: Sequence[SubTask], weights: Sequence[float] | None = None):
+    def __init__(self, tasks: Sequence[SubTask], weights: Sequence[float] | None = None) -> None:
         if not tasks:
             raise ConfigurationError("SubTaskSum: give at least one sub-task")
         weights = [1.0] * len(tasks) if weights is None else list(weights)
         if len(weights) != len(tasks) or any((not math.isfinite(w)) or w < 0 for w in weights):
-            raise ConfigurationError("SubTaskSum: one finite weight >= 0 per sub-task")
+            raise ConfigurationError("SubTaskSum: one finite weight >= 0 per sub-task", value=weights)
         dofs = {t.dof for t in tasks}
         if len(dofs) != 1:
             raise ConfigurationError(f"SubTaskSum: sub-tasks are for different joint counts {sorted(dofs)}")
         self.tasks, self.weights, self.dof, self.gain = list(tasks), weights, dofs.pop(), 1.0
 
-    def cost(self, q):
-        return sum(w * t.gain * t.cost(q) for w, t in zip(self.weights, self.tasks))
+    def cost(self, q: np.ndarray, t: float = 0.0) -> float:
+        return sum(w * s.gain * s.cost(q, t) for w, s in zip(self.weights, self.tasks))
 
-    def gradient(self, q):
-        return sum(w * t.gain * t.gradient(q) for w, t in zip(self.weights, self.tasks))
+    def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
+        return sum(w * s.gain * s.gradient(q, t) for w, s in zip(self.weights, self.tasks))
 
-    def hessian(self, q):
-        return sum(w * t.gain * t.hessian(q) for w, t in zip(self.weights, self.tasks))
+    def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
+        return sum(w * s.gain * s.hessian(q, t) for w, s in zip(self.weights, self.tasks))
+
+    def gradient_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
+        return sum(w * s.gain * s.gradient_rate(q, qd, t) for w, s in zip(self.weights, self.tasks))
 
     def split(self) -> tuple[tuple[np.ndarray, np.ndarray], list[tuple[float, SubTask]]]:
         """The summed quadratic form of the quadratic members, and the (weight, task) others."""
         H, c = np.zeros((self.dof, self.dof)), np.zeros(self.dof)
         others = []
-        for w, t in zip(self.weights, self.tasks):
-            form = t.quadratic_form()
+        for w, s in zip(self.weights, self.tasks):
+            form = s.quadratic_form()
             if form is None:
-                others.append((w, t))
+                others.append((w, s))
             else:
                 H += w * form[0]
                 c += w * form[1]
         return (H, c), others
 
-    def quadratic_form(self):
+    def quadratic_form(self) -> tuple[np.ndarray, np.ndarray] | None:
         (H, c), others = self.split()
         return (H, c) if not others else None

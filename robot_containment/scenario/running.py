@@ -16,7 +16,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..analysis.metrics import summarize
+from ..analysis.summary import summarize
+from ..errors import AccuracyError
 from ..sim.loop import Result, simulate
 from ..team.graph import Team
 from .loading import Scenario
@@ -48,6 +49,8 @@ def run_scenario(
     dt: float | None = None,
     integrator: str | None = None,
     control_period: float | None = None,
+    log_every: int = 1,
+    strict: bool = False,
     progress: Callable[[int, int], None] | None = None,
     on_step: Callable[[int, float, Result], None] | None = None,
     team: Team | None = None,
@@ -60,6 +63,9 @@ def run_scenario(
         dt: [s] Overrides the integration step.
         integrator: Overrides the integrator ("rk4" or "euler").
         control_period: [s] Overrides the control period (sample-and-hold control).
+        log_every: Log every N-th step (and the last).
+        strict: Raise `AccuracyError` when the storage-function balance flags the run as
+            inaccurate (the outcome is attached to the error as `error.data["outcome"]`).
         progress: Called as progress(k, N) about every 1 % of the steps.
         on_step: Called as on_step(k, t_k, result) at every step (e.g. a live viewer).
         team: A team already built from this scenario (e.g. to show it in a viewer first).
@@ -69,6 +75,7 @@ def run_scenario(
 
     Raises:
         RobotContainmentError: Any of the package's errors (bad scenario content, divergence, ...).
+        AccuracyError: With `strict`, an inaccurate run.
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -80,9 +87,14 @@ def run_scenario(
             dt if dt is not None else scenario.dt,
             integrator or scenario.integrator,
             control_period if control_period is not None else scenario.control_period,
+            log_every=log_every,
             progress=progress,
             on_step=on_step,
         )
         wall = time.perf_counter() - start
         summary = summarize(result, team, scenario.name, wall)
-    return RunOutcome(result, summary, team, list(caught), wall)
+    outcome = RunOutcome(result, summary, team, list(caught), wall)
+    if strict and not summary["accuracy"]["ok"]:
+        raise AccuracyError(f"{scenario.name}: " + next(f["message"] for f in summary["flags"] if f["kind"] == "accuracy"),
+                            value=summary["accuracy"]["relative"], outcome=outcome)
+    return outcome

@@ -1,67 +1,110 @@
-"""Fixed-step integrators over a team's stacked state (SPEC section 3).
+"""Fixed-step integrators as explicit Butcher tableaus (SPEC section 3).
 
-The state is one vector: every member's (q, qd), then the quadratures of the storage rate
-(W of eq. 11) and of the dissipation (eq. 15). `derivative(t, x)` returns its time derivative;
-`StateLayout` says which entries are positions and which velocities.
+The compiled team integrator (`sim/engine.py`) runs any explicit Runge-Kutta method of up to 8
+stages: stage s is evaluated at x + dt sum_j a[s][j] k_j, time t + c_s dt, and the step is
+x + dt sum_s b_s k_s. The controllers are evaluated at every stage (continuous-time control).
+`SemiImplicitEuler` is the one partitioned method: qd <- qd + dt qdd, then q <- q + dt qd_new.
+Add a method by subclassing `Integrator` with its tableau.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from abc import ABC
+from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigurationError
 
-Derivative = Callable[[float, np.ndarray], np.ndarray]
+MAX_STAGES = 8
 
 
-@dataclass(frozen=True)
-class StateLayout:
-    positions: np.ndarray  # indices of every q entry in the stacked state
-    velocities: np.ndarray  # indices of the matching qd entries
+class Integrator(ABC):
+    """An explicit Runge-Kutta method.
 
-
-class Integrator:
-    """One fixed step x(t) -> x(t + dt), given k1 = derivative(t, x) already evaluated."""
+    Attributes:
+        name: Short name ("rk4", ...).
+        a: (stages x stages) strictly lower-triangular coefficients.
+        b: (stages,) weights, summing to 1.
+        c: (stages,) nodes, c_s = sum_j a[s][j].
+        semi_implicit: The partitioned velocity-then-position update (one stage only).
+        order: The order of accuracy (for the accuracy monitor's step advice).
+    """
 
     name: str
+    a: tuple[tuple[float, ...], ...]
+    b: tuple[float, ...]
+    semi_implicit: bool = False
+    order: int = 1
 
-    def step(self, derivative: Derivative, t: float, x: np.ndarray, dt: float, k1: np.ndarray, layout: StateLayout) -> np.ndarray:
-        raise NotImplementedError
+    def __init__(self) -> None:
+        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        stages = len(b)
+        if not (1 <= stages <= MAX_STAGES) or a.shape != (stages, stages) or np.any(np.triu(a) != 0):
+            raise ConfigurationError(f"integrator '{self.name}': a must be strictly lower triangular, {stages} x "
+                                     f"{stages}, with 1 to {MAX_STAGES} stages", value=self.name)
+        if abs(b.sum() - 1.0) > 1e-12 or not np.all(np.isfinite(a)):
+            raise ConfigurationError(f"integrator '{self.name}': the weights b must sum to 1", value=self.name)
+        if self.semi_implicit and stages != 1:
+            raise ConfigurationError(f"integrator '{self.name}': the semi-implicit step has one stage", value=self.name)
+
+    @property
+    def stages(self) -> int:
+        """Number of stages."""
+        return len(self.b)
+
+    @property
+    def c(self) -> tuple[float, ...]:
+        """The stage times as fractions of dt."""
+        return tuple(float(sum(row)) for row in self.a)
+
+    def kernel_spec(self) -> dict[str, Any]:
+        """The tableau for the compiled integrator."""
+        return {"tableau_a": tuple(tuple(float(v) for v in row) for row in self.a),
+                "tableau_b": tuple(float(v) for v in self.b), "semi_implicit": int(self.semi_implicit)}
 
 
 class RK4(Integrator):
     """Classic fourth-order Runge-Kutta; the controller runs at every stage (continuous-time law)."""
 
     name = "rk4"
+    a = ((0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
+    b = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+    order = 4
 
-    def step(self, derivative, t, x, dt, k1, layout):
-        h = 0.5 * dt
-        k2 = derivative(t + h, x + h * k1)
-        k3 = derivative(t + h, x + h * k2)
-        k4 = derivative(t + dt, x + dt * k3)
-        return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+class Heun(Integrator):
+    """Heun's second-order method (explicit trapezoid)."""
+
+    name = "heun"
+    a = ((0.0, 0.0), (1.0, 0.0))
+    b = (0.5, 0.5)
+    order = 2
 
 
 class SemiImplicitEuler(Integrator):
     """qd <- qd + dt qdd, then q <- q + dt qd with the new velocity; quadratures by explicit Euler."""
 
     name = "euler"
-
-    def step(self, derivative, t, x, dt, k1, layout):
-        new = x + dt * k1
-        new[layout.positions] = x[layout.positions] + dt * new[layout.velocities]
-        return new
-
-
-INTEGRATORS = {"rk4": RK4, "euler": SemiImplicitEuler}
+    a = ((0.0,),)
+    b = (1.0,)
+    semi_implicit = True
+    order = 1
 
 
-def make_integrator(name: str) -> Integrator:
-    """The integrator called `name` ('rk4' or 'euler')."""
+INTEGRATORS: dict[str, type[Integrator]] = {"rk4": RK4, "heun": Heun, "euler": SemiImplicitEuler}
+
+
+def make_integrator(integrator: "str | Integrator") -> Integrator:
+    """The integrator called `integrator` ('rk4', 'heun', 'euler'), or the given instance.
+
+    Raises:
+        ConfigurationError: An unknown name.
+    """
+    if isinstance(integrator, Integrator):
+        return integrator
     try:
-        return INTEGRATORS[name]()
-    except KeyError:
-        raise ConfigurationError(f"integrator '{name}' is unknown; use one of {sorted(INTEGRATORS)}") from None
+        return INTEGRATORS[integrator]()
+    except (KeyError, TypeError):
+        raise ConfigurationError(f"integrator {integrator!r} is unknown; use one of {sorted(INTEGRATORS)}",
+                                 key="integrator", value=integrator) from None

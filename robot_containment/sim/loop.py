@@ -1,251 +1,173 @@
-"""The closed loop of a team, integrated with a fixed step; a `Result` of arrays (SPEC sections 3, 6).
+"""The closed loop of a team, integrated with a fixed step into a `Result` (SPEC sections 3, 6).
 
-Signals are logged at the step times t_k = k dt, k = 0..N (not at intermediate stages).
-The storage function (11) is logged as V(t) = sum_k [1/2 phi^T M phi + 1/2 P^T Phi P
-+ 1/2 e^T Lambda e + W_k(t)], with W_k and the dissipation integral D_k integrated as extra
-states by the same integrator, so that V(t) - V(0) + sum_k D_k(t) is ~0 (the balance of (15)).
+Signals are logged at the step times t_k = k dt (every `log_every`-th step and the last), not at
+intermediate stages. The storage function (11) is logged as V(t) = sum_k [1/2 phi^T M phi +
+1/2 P^T Phi P + 1/2 e^T Lambda e + W_k(t)], with W_k and the dissipation integral D_k integrated
+as extra states by the same integrator, so that V(t) - V(0) + sum_k D_k(t) is ~0 (the balance
+of (15)) along accurate runs; `analysis.summary` turns its size into an accuracy verdict.
+
+Control: continuous (the controller at every RK4 stage, the paper's simulation), or
+sample-and-hold at `control_period` (a multiple of dt): the torque computed at a control instant
+is held until the next; between instants the controllers are still evaluated once per step for
+the log (what they would command), and the storage integrand uses the held torque.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigurationError
-from ..sim.integrators import Integrator, StateLayout, make_integrator
-from ..team.graph import Team
+from ..analysis.storage import accuracy
+from ..errors import AccuracyWarning, ConfigurationError
+from .engine import MODE_CONTINUOUS, MODE_CONTROL, MODE_HOLD, TeamEngine
+from .integrators import Integrator, make_integrator
+from .result import Result, RobotLog
+
+MEMORY_FRACTION = 0.5  # of the available memory a log may use
 
 
-@dataclass
-class RobotLog:
-    """One robot's signals at the step times; arrays have N + 1 rows."""
-
-    name: str
-    role: str  # "leader" or "follower"
-    torque_limit: np.ndarray  # [N m]
-    lower_limit: np.ndarray  # [rad]
-    upper_limit: np.ndarray  # [rad]
-    q: np.ndarray
-    qd: np.ndarray
-    X: np.ndarray  # [m]
-    X_ref: np.ndarray  # [m]
-    e: np.ndarray  # [m]
-    edot: np.ndarray  # [m/s]
-    tau_cmd: np.ndarray  # [N m]
-    tau_applied: np.ndarray  # [N m]
-    kinetic_storage: np.ndarray  # 1/2 phi^T M phi
-    potential_storage: np.ndarray  # 1/2 P^T Phi P + 1/2 e^T Lambda e
-    storage_integral: np.ndarray  # W(t)
-    dissipation_integral: np.ndarray  # integral of e^T dP/de Phi P + edot^T Lambda edot
-    upsilon: np.ndarray  # Theorem 1's Upsilon integrand, per step
-    manipulability: np.ndarray
-    damping: np.ndarray
-
-    @property
-    def storage(self) -> np.ndarray:
-        """This robot's term of V(t) (eq. 11)."""
-        return self.kinetic_storage + self.potential_storage + self.storage_integral
+def _positive(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ConfigurationError(f"{name} = {value!r} must be a positive number of seconds", key=name, value=value)
+    return float(value)
 
 
-@dataclass
-class Result:
-    t: np.ndarray  # [s]
-    robots: list[RobotLog]
-    dt: float  # [s]
-    integrator: str
-    control_period: float | None  # [s] None for continuous-time control
-    wall_time_s: float = 0.0
-    leader_weights: np.ndarray | None = None  # a(t) per step, (N + 1, n_leaders)
+def available_memory() -> int:
+    """Bytes of memory available to this process (MemAvailable, or physical memory)."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import os
 
-    @property
-    def V(self) -> np.ndarray:
-        """The storage function (11) of the whole team."""
-        return sum(r.storage for r in self.robots)
-
-    @property
-    def balance_residual(self) -> np.ndarray:
-        """V(t) - V(0) + integral of the dissipation: 0 along exact solutions (15)."""
-        V = self.V
-        return V - V[0] + sum(r.dissipation_integral for r in self.robots)
-
-    def robot(self, name: str) -> RobotLog:
-        for r in self.robots:
-            if r.name == name:
-                return r
-        raise KeyError(f"no robot '{name}' in this result; robots are {[r.name for r in self.robots]}")
-
-    @property
-    def leaders(self) -> list[RobotLog]:
-        return [r for r in self.robots if r.role == "leader"]
-
-    @property
-    def follower(self) -> RobotLog | None:
-        return next((r for r in self.robots if r.role == "follower"), None)
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
-class ClosedLoop:
-    """The team's stacked state and its derivative: [q_1, qd_1, ..., q_K, qd_K, W_1..W_K, D_1..D_K]."""
-
-    def __init__(self, team: Team) -> None:
-        self.team = team
-        self.slices = []
-        offset = 0
-        positions, velocities = [], []
-        for member in team.members:
-            nq, nv = member.robot.model.nq, member.robot.dof
-            qs, vs = slice(offset, offset + nq), slice(offset + nq, offset + nq + nv)
-            self.slices.append((qs, vs))
-            positions += list(range(qs.start, qs.stop))
-            velocities += list(range(vs.start, vs.stop))
-            offset += nq + nv
-        K = len(team.members)
-        self.storage_index = offset + np.arange(K)
-        self.dissipation_index = offset + K + np.arange(K)
-        self.size = offset + 2 * K
-        self.layout = StateLayout(np.array(positions), np.array(velocities))
-        self.held: list[np.ndarray] | None = None
-        self.steps = [m.controller.step for m in team.members]
-        # where each controller keeps dW/dt and the dissipation in its output buffer
-        self._rates = [(m.controller._out, m.controller._layout["storage_rate"], m.controller._layout["dissipation"])
-                       for m in team.members]
-
-    def initial_state(self) -> np.ndarray:
-        x = np.zeros(self.size)
-        for member, (qs, vs) in zip(self.team.members, self.slices):
-            x[qs], x[vs] = member.q0, member.qd0
-        return x
-
-    def states(self, x: np.ndarray):
-        return [(x[qs], x[vs]) for qs, vs in self.slices]
-
-    def derivative(self, t: float, x: np.ndarray) -> np.ndarray:
-        """dx/dt with the controllers evaluated at (t, x), or the held torques if any."""
-        states = self.states(x)
-        qdds = self.team.commands_validated(t, states) if self.held is None else self.team.held_dynamics(states, self.held)
-        xdot = np.empty_like(x)
-        for (qs, vs), qdd, (_, qd), (out, rate, dissipation), w, d in zip(
-            self.slices, qdds, states, self._rates, self.storage_index, self.dissipation_index
-        ):
-            xdot[qs] = qd
-            xdot[vs] = qdd
-            xdot[w] = out[rate]
-            xdot[d] = out[dissipation]
-        return xdot
-
-
-def _allocate_logs(team: Team, steps: int) -> list[RobotLog]:
-    logs = []
-    rows = steps + 1
-    for member, role in zip(team.members, team.roles):
-        robot, ctrl = member.robot, member.controller
-        n, m = robot.dof, robot.task_dim
-        logs.append(
-            RobotLog(
-                name=member.name, role=role, torque_limit=ctrl.torque_limit.copy(),
-                lower_limit=robot.lower_limits, upper_limit=robot.upper_limits,
-                q=np.zeros((rows, robot.model.nq)), qd=np.zeros((rows, n)), X=np.zeros((rows, m)),
-                X_ref=np.zeros((rows, m)), e=np.zeros((rows, m)), edot=np.zeros((rows, m)),
-                tau_cmd=np.zeros((rows, n)), tau_applied=np.zeros((rows, n)),
-                kinetic_storage=np.zeros(rows), potential_storage=np.zeros(rows),
-                storage_integral=np.zeros(rows), dissipation_integral=np.zeros(rows),
-                upsilon=np.zeros(rows), manipulability=np.zeros(rows), damping=np.zeros(rows),
-            )
-        )
-    return logs
-
-
-def _log(loop: ClosedLoop, logs: list[RobotLog], k: int, x: np.ndarray, held_cmd) -> None:
-    for i, (log, member, (qs, vs), step, ref) in enumerate(
-        zip(logs, loop.team.members, loop.slices, loop.steps, loop.team.references)
-    ):
-        log.q[k], log.qd[k] = x[qs], x[vs]
-        log.X[k] = member.robot._X
-        log.X_ref[k] = ref[0]
-        log.e[k], log.edot[k] = step.e, step.edot
-        if held_cmd is None:
-            log.tau_cmd[k], log.tau_applied[k] = step.tau_cmd, step.tau_applied
-        else:
-            log.tau_cmd[k], log.tau_applied[k] = held_cmd[i], loop.held[i]
-        log.kinetic_storage[k] = step.kinetic_storage
-        log.potential_storage[k] = step.potential_storage
-        log.storage_integral[k] = x[loop.storage_index[i]]
-        log.dissipation_integral[k] = x[loop.dissipation_index[i]]
-        log.upsilon[k] = step.upsilon
-        log.manipulability[k] = step.manipulability
-        log.damping[k] = step.damping
+def log_bytes(team: Any, rows: int) -> int:
+    """Bytes of the logs of `rows` rows for the team."""
+    per_row = 0
+    for member in team.members:
+        n, m = member.robot.dof, member.robot.task_dim
+        per_row += 8 * (5 * n + 4 * m + 10)
+    return per_row * rows
 
 
 def simulate(
-    team: Team,
+    team: Any,
     duration: float,
     dt: float = 1e-3,
-    integrator: str | Integrator = "rk4",
+    integrator: "str | Integrator" = "rk4",
     control_period: float | None = None,
+    *,
+    log_every: int = 1,
     progress: Callable[[int, int], None] | None = None,
     on_step: Callable[[int, float, Result], None] | None = None,
     callback_every: int = 1,
 ) -> Result:
     """Integrate the team's closed loop from t = 0 to `duration` [s] with step `dt` [s].
 
-    integrator     -- 'rk4' (default; controller at every stage) or 'euler' (semi-implicit)
-    control_period -- sample-and-hold digital control: the torque computed every
-                      `control_period` [s] (a multiple of dt) is held in between
-    progress       -- called as progress(k, N) about every 1 % of the steps
-    on_step        -- called as on_step(k, t_k, result) every `callback_every` steps
+    Args:
+        team: The `Team`.
+        duration: [s] A whole number of steps.
+        dt: [s] The integration step.
+        integrator: An `Integrator` or its name: "rk4" (default), "heun", "euler" (semi-implicit);
+            the controllers are evaluated at every stage.
+        control_period: [s] Sample-and-hold control at this period (a multiple of dt); None for
+            continuous-time control.
+        log_every: Log every N-th step (and the last one).
+        progress: Called as progress(k, N) about every 1 % of the steps.
+        on_step: Called as on_step(k, t_k, result) at logged steps (a multiple of `callback_every`);
+            result.robots hold the rows logged so far (row = k // log_every).
+        callback_every: See `on_step`.
+
+    Returns:
+        The `Result`.
+
+    Raises:
+        ConfigurationError: Bad timing arguments, or a log that would not fit in memory.
+        DivergenceError: The state became non-finite (the message names the robot and suggests a smaller dt).
     """
-    if not (dt > 0 and math.isfinite(dt)):
-        raise ConfigurationError(f"dt = {dt} s must be > 0")
-    if not (duration > 0 and math.isfinite(duration)):
-        raise ConfigurationError(f"duration = {duration} s must be > 0")
+    dt = _positive(dt, "dt")
+    duration = _positive(duration, "duration")
     steps = int(round(duration / dt))
-    if abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
-        raise ConfigurationError(f"duration {duration} s is not a whole number of steps dt = {dt} s; adjust one")
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
+        raise ConfigurationError(f"duration {duration} s is not a whole number of steps dt = {dt} s; adjust one",
+                                 key="duration", value=duration)
+    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
+        raise ConfigurationError(f"log_every = {log_every!r} must be a whole number >= 1", key="log_every",
+                                 value=log_every)
     ratio = None
     if control_period is not None:
+        control_period = _positive(control_period, "control_period")
         ratio = int(round(control_period / dt))
         if ratio < 1 or abs(ratio * dt - control_period) > 1e-9 * control_period:
             raise ConfigurationError(
-                f"control period {control_period} s must be a whole multiple of dt = {dt} s (e.g. {max(ratio, 1) * dt:g})"
-            )
-    stepper = make_integrator(integrator) if isinstance(integrator, str) else integrator
-    loop = ClosedLoop(team)
-    logs = _allocate_logs(team, steps)
-    t_grid = np.arange(steps + 1) * dt
-    result = Result(t=t_grid, robots=logs, dt=dt, integrator=stepper.name, control_period=control_period)
-    weights = team.follower.weights if team.follower is not None else None
-    if weights is not None:
-        result.leader_weights = np.zeros((steps + 1, weights.count))
+                f"control period {control_period} s must be a whole multiple of dt = {dt} s (e.g. {max(ratio, 1) * dt:g})",
+                key="control_period", value=control_period)
+    logged = list(range(0, steps + 1, log_every))
+    if logged[-1] != steps:
+        logged.append(steps)
+    rows = len(logged)
+    needed, available = log_bytes(team, rows), available_memory()
+    if needed > MEMORY_FRACTION * available:
+        raise ConfigurationError(
+            f"the log of {rows} steps needs {needed / 2**30:.1f} GiB, more than half the {available / 2**30:.1f} GiB "
+            f"available; log fewer steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} "
+            "or more), a larger dt or a shorter duration", key="log_every", value=needed)
+    method = make_integrator(integrator)
+    engine = TeamEngine(team, rows, dt, method)
+    engine.initial_state()
+    result = Result(t=np.array(logged, dtype=float) * dt, robots=engine.logs, dt=dt, integrator=method.name,
+                    control_period=control_period, log_every=log_every, order=method.order,
+                    neighbours={f: tuple(n) for f, n in team.neighbours.items()})
+    weights = {f.name: np.zeros((rows, len(team.neighbours[f.name]))) for f in team.followers}
+    result.weights = weights
+    stages, nodes = method.stages, method.c
     report_every = max(1, steps // 100)
-    held_cmd = None
-    x = loop.initial_state()
+    row = 0
+    next_log = 0
     start = time.perf_counter()
+    evaluate, hold, advance = engine.evaluate, engine.hold, engine.advance
     for k in range(steps + 1):
-        t = t_grid[k]
-        loop.held = None
-        k1 = loop.derivative(t, x)
-        if ratio is not None:
-            if k % ratio == 0:  # a control instant: k1 already used the torques latched here
-                held_cmd = [s.tau_cmd.copy() for s in loop.steps]
-                held = [s.tau_applied.copy() for s in loop.steps]
-                loop.held = held
-            else:
-                loop.held = held
-                k1 = loop.derivative(t, x)
-        _log(loop, logs, k, x, held_cmd)
-        if weights is not None:
-            result.leader_weights[k] = weights.sample(t)[0]
-        if on_step is not None and k % callback_every == 0:
-            on_step(k, t, result)
+        t = k * dt
+        if ratio is None:
+            mode, held = MODE_CONTINUOUS, False
+        else:
+            mode = MODE_CONTROL if k % ratio == 0 else MODE_HOLD
+            held = True
+        evaluate(0, t, mode)
+        if k == next_log:
+            engine.log(row, held)
+            for name, w in weights.items():
+                w[row] = engine.weights[name][0]
+            if on_step is not None and k % callback_every == 0:
+                on_step(k, t, result)
+            row += 1
+            next_log = logged[row] if row < rows else -1
         if progress is not None and (k % report_every == 0 or k == steps):
             progress(k, steps)
         if k == steps:
             break
-        x = stepper.step(loop.derivative, t, x, dt, k1, loop.layout)
-        if not np.all(np.isfinite(x)):
-            raise FloatingPointError(f"the closed loop diverged at t = {t_grid[k + 1]:.4f} s (non-finite state)")
+        for s in range(1, stages):
+            if ratio is None:
+                evaluate(s, t + nodes[s] * dt, MODE_CONTINUOUS)
+            else:
+                hold(s, t + nodes[s] * dt)
+        advance(t + dt, dt)
     result.wall_time_s = time.perf_counter() - start
+    verdict = accuracy(result)
+    if not verdict.ok:
+        warnings.warn(AccuracyWarning(verdict.message(dt, control_period is not None), value=verdict.relative,
+                                      suggested_dt=verdict.suggested_dt), stacklevel=2)
     return result
+
+
+__all__ = ["Result", "RobotLog", "simulate"]

@@ -1,189 +1,390 @@
-"""Leaders and a follower: who tracks what, and the order of evaluation (SPEC section 2).
+"""Leaders and followers on a directed graph (SPEC section 2; docs: graph containment).
 
-Each leader z tracks its own desired trajectory X_dz(t). The follower tracks
-X_ref = sum_z a_z X_Lz of the leaders' *actual* task positions, with
-Xd_ref = sum (ad_z X_Lz + a_z Xd_Lz) and Xdd_ref = sum (add_z X_Lz + 2 ad_z Xd_Lz + a_z Xdd_Lz),
-where Xdd_L = J_L qdd_L + Jdot_L qd_L uses the leaders' accelerations at the same instant:
-leaders are evaluated first.
+Leaders L_1..L_n track their own desired paths X_dz(t). Follower i has weights a_ij(t) >= 0
+over its neighbours j (leaders and other followers) with sum_j a_ij = 1, and tracks
+
+    X_ref,i   = sum_j a_ij X_j
+    Xd_ref,i  = sum_j (ad_ij X_j + a_ij Xd_j)
+    Xdd_ref,i = sum_j (add_ij X_j + 2 ad_ij Xd_j + a_ij Xdd_j)
+
+of the neighbours' *actual* task points, with Xd_j = J_j qd_j and Xdd_j = J_j qdd_j + Jdot_j qd_j
+(`leader_acceleration = "model"`) or Jdot_j qd_j alone ("omit"). Stacked,
+X_F,ref = A_FL X_L + A_FF X_F; at e = 0, X_F = (I - A_FF)^-1 A_FL X_L. When every follower has a
+directed path from some leader, the spectral radius of A_FF is below 1, so I - A_FF is invertible
+and (I - A_FF)^-1 A_FL is non-negative with unit row sums: every follower ends in the leaders'
+convex hull. A graph without such a path is refused, naming the follower.
+
+Evaluation order: the leaders, then the strongly connected components of the followers'
+graph in topological order. A component without a cycle is evaluated exactly from its already
+evaluated neighbours. In a cycle the followers' accelerations are coupled algebraically: the
+guessed task accelerations y of the component are corrected by a Newton step with the Jacobian
+(I - A_bb) (x) I, exact while no torque saturates and the plant is the controller's model
+(then J qdd = Xdd_ref + r with r independent of Xdd_ref, since J J+ = I). The step is repeated
+until the residual is below a tolerance (see `sim/engine.py`), so the accelerations are exact to
+that tolerance and the storage-function balance holds as for a DAG.
 """
 
 from __future__ import annotations
 
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
-import numba
 import numpy as np
 
 from ..control.controller import Controller
-from ..errors import ConfigurationError
 from ..control.references import Reference
-from .weights import Weights
-from ..model.robot import Robot
+from ..errors import ConfigurationError, GraphError
+from .weights import ConstantWeights, Weights
 
 LeaderAcceleration = Literal["model", "omit"]
+ACCELERATIONS = ("model", "omit")
+NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def check_name(name: Any) -> str:
+    """A member name: letters, digits, '_', '.', '-' (it becomes file and array names).
+
+    Raises:
+        ConfigurationError: The name is empty, not a string, or has other characters.
+    """
+    if not isinstance(name, str) or not NAME.match(name) or name in (".", ".."):
+        raise ConfigurationError(
+            f"robot name {name!r} is not a plain name; use letters, digits, '_', '.' or '-' (it names files and "
+            "arrays of the results)", key="name", value=name)
+    return name
 
 
 @dataclass
 class Member:
-    """A robot of the team with its controller and initial state."""
+    """A robot of the team with its controller and initial state.
+
+    Attributes:
+        name: Unique plain name (letters, digits, '_', '.', '-').
+        controller: The robot's `Controller` (its robot is the controller's model).
+        q0: [rad] Initial joint positions.
+        qd0: [rad/s] Initial joint velocities (default zero).
+        plant: The simulated robot (a `sim.plant.Plant`); None: the controller's own model.
+    """
 
     name: str
     controller: Controller
     q0: np.ndarray
     qd0: np.ndarray | None = None
-    plant: Robot | None = None  # the simulated robot; None: the controller's own model
+    plant: Any = None
+
+    role = "member"
 
     def __post_init__(self) -> None:
+        check_name(self.name)
+        if not isinstance(self.controller, Controller):
+            raise ConfigurationError(f"'{self.name}': controller must be a Controller, got "
+                                     f"{type(self.controller).__name__}", robot=self.name, key="controller")
         robot = self.controller.robot
-        if self.plant is None:
-            self.plant = robot
-        elif (self.plant.model.nq, self.plant.dof) != (robot.model.nq, robot.dof):
-            raise ConfigurationError(
-                f"'{self.name}': the plant has nq={self.plant.model.nq}, nv={self.plant.dof}; its controller's model "
-                f"nq={robot.model.nq}, nv={robot.dof}; give a plant of the same arm"
-            )
-        self.q0 = np.asarray(self.q0, dtype=float)
-        self.qd0 = np.zeros(robot.dof) if self.qd0 is None else np.asarray(self.qd0, dtype=float)
         robot.check_state(self.q0, self.qd0)
+        self.q0 = np.asarray(self.q0, dtype=float).copy()
+        self.qd0 = np.zeros(robot.dof) if self.qd0 is None else np.asarray(self.qd0, dtype=float).copy()
+        outside = (self.q0 < robot.lower_limits - 1e-9) | (self.q0 > robot.upper_limits + 1e-9)
+        if np.any(outside):
+            j = int(np.flatnonzero(outside)[0])
+            raise ConfigurationError(
+                f"robot '{self.name}': q0 of joint '{robot.joint_names[j]}' is {self.q0[j]:.6g}, outside its limits "
+                f"[{robot.lower_limits[j]:.6g}, {robot.upper_limits[j]:.6g}]; start inside the limits (angles in rad)",
+                robot=self.name, joint=robot.joint_names[j], value=float(self.q0[j]))
+        if self.plant is not None and getattr(self.plant, "dof", robot.dof) != robot.dof:
+            raise ConfigurationError(
+                f"'{self.name}': the plant has {self.plant.dof} joints, its controller's model {robot.dof}; give a "
+                "plant of the same arm", robot=self.name, key="plant")
 
     @property
-    def robot(self):
+    def robot(self) -> Any:
+        """The controller's `Robot`."""
         return self.controller.robot
 
 
 @dataclass
 class Leader(Member):
+    """A leader: tracks its own desired path `reference` (X_d, Xd_d, Xdd_d)."""
+
     reference: Reference | None = None
+    role = "leader"
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.reference is None or self.reference.dim != self.robot.task_dim:
-            got = None if self.reference is None else self.reference.dim
+        if not isinstance(self.reference, Reference) or self.reference.dim != self.robot.task_dim:
+            got = getattr(self.reference, "dim", None)
             raise ConfigurationError(
                 f"leader '{self.name}': its reference has dimension {got}, its task space {self.robot.task_dim} "
-                f"(axes '{self.robot.task_axes}'); give a desired path of that dimension"
-            )
+                f"(axes '{self.robot.task_axes}'); give a desired path (a Reference) of that dimension",
+                robot=self.name, key="reference", value=got)
 
 
 @dataclass
 class Follower(Member):
-    weights: Weights | None = None
+    """A follower: tracks the weighted sum of its neighbours' task points.
+
+    Attributes:
+        neighbours: {name: weight} over leaders and other followers (weights >= 0, sum 1), or a
+            sequence of names used with `weights`.
+        weights: Time-varying weights (a `Weights` over the neighbours, in order), or constant
+            weights as a list. Without `neighbours`, the weights are over the team's leaders in
+            order (the paper's single-follower form).
+    """
+
+    neighbours: Mapping[str, float] | Sequence[str] | None = None
+    weights: Weights | Sequence[float] | None = None
+    role = "follower"
+
+
+@dataclass
+class Block:
+    """Members evaluated together: the leaders, or a strongly connected set of followers."""
+
+    members: tuple[int, ...]
+    cyclic: bool
 
 
 @dataclass
 class Team:
-    """Leaders and an optional follower.
+    """Leaders and followers on a directed graph (module docstring).
 
-    leader_acceleration -- how the follower's Xdd_ref gets the leaders' accelerations:
-        "model": Xdd_L = J_L qdd_L + Jdot_L qd_L with qdd_L from the plant model (exact, the
-                 paper's simulation; on hardware it needs a model of the leaders);
-        "omit":  Xdd_L = Jdot_L qd_L (no acceleration measurement needed; the follower's
-                 zetadot is then inexact and its containment error does not vanish while the
-                 leaders accelerate).
+    Args:
+        leaders: The leaders (at least one).
+        followers: The followers.
+        follower: One follower (the paper's form); same as followers=[follower].
+        leader_acceleration: How Xdd of a neighbour is formed: "model" (J qdd + Jdot qd with qdd
+            from the plant, exact) or "omit" (Jdot qd; no acceleration measurement needed, the
+            followers' errors then do not vanish while their neighbours accelerate).
+
+    Raises:
+        ConfigurationError: Duplicate or unsafe names, a Robot, Controller or plant shared by two
+            members, task dimensions that differ, invalid weights.
+        GraphError: An unknown neighbour, or a follower without a directed path from a leader.
     """
 
     leaders: list[Leader]
-    follower: Follower | None = None
-    leader_acceleration: LeaderAcceleration = "model"
-    members: list[Member] = field(init=False)
+    followers: list[Follower] = field(default_factory=list)
+    follower: Follower | None = None  # after construction: the only follower, or None when there are several
+    leader_acceleration: str = "model"
 
     def __post_init__(self) -> None:
         if not self.leaders:
             raise ConfigurationError("a team needs at least one leader")
-        names = [m.name for m in self.leaders] + ([self.follower.name] if self.follower else [])
-        if len(set(names)) != len(names):
-            raise ConfigurationError(f"robot names {names} must be unique")
-        if self.leader_acceleration not in ("model", "omit"):
-            raise ConfigurationError(f"leader_acceleration = '{self.leader_acceleration}'; use 'model' or 'omit'")
-        self.members = list(self.leaders) + ([self.follower] if self.follower else [])
+        self.leaders = list(self.leaders)
+        if isinstance(self.followers, Follower):  # Team(leaders, follower), the paper's form
+            self.followers = [self.followers]
+        self.followers = list(self.followers or [])
         if self.follower is not None:
-            dims = {m.robot.task_dim for m in self.members}
-            if len(dims) != 1:
-                raise ConfigurationError(
-                    f"leaders' and follower's task spaces have dimensions {[m.robot.task_dim for m in self.members]}; "
-                    "containment needs one task dimension for all"
-                )
-            weights = self.follower.weights
-            if weights is None or weights.count != len(self.leaders):
-                got = None if weights is None else weights.count
-                raise ConfigurationError(
-                    f"follower '{self.follower.name}': {got} weights for {len(self.leaders)} leaders; give one weight per leader"
-                )
+            if self.followers:
+                raise ConfigurationError("give either follower= or followers=, not both")
+            self.followers = [self.follower]
+        for leader in self.leaders:
+            if not isinstance(leader, Leader):
+                raise ConfigurationError(f"leaders must be Leader objects, got {type(leader).__name__}")
+        for follower in self.followers:
+            if not isinstance(follower, Follower):
+                raise ConfigurationError(f"followers must be Follower objects, got {type(follower).__name__}")
+        self.members: list[Member] = [*self.leaders, *self.followers]
+        names = [m.name for m in self.members]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ConfigurationError(f"robot names {duplicates} are used twice; names must be unique", key="name",
+                                     value=duplicates)
+        self.index = {m.name: k for k, m in enumerate(self.members)}
+        if self.leader_acceleration not in ACCELERATIONS:
+            raise ConfigurationError(f"leader_acceleration = {self.leader_acceleration!r}; use one of {ACCELERATIONS}",
+                                     key="leader_acceleration", value=self.leader_acceleration)
+        self._check_not_shared()
+        dims = {m.name: m.robot.task_dim for m in self.members}
+        if self.followers and len(set(dims.values())) != 1:
+            raise ConfigurationError(f"the robots' task spaces have dimensions {dims}; containment needs one task "
+                                     "dimension for all", value=dims)
         self.task_dim = self.members[0].robot.task_dim
-        self.references = [np.zeros((3, m.robot.task_dim)) for m in self.members]
-        # per leader, the calls of the hot path looked up once
-        self._leader_calls = [
-            (leader.reference.sample_into, leader.controller.compute_validated, leader.plant.forward_dynamics,
-             leader.robot, ref, ref[0], ref[1], ref[2])
-            for leader, ref in zip(self.leaders, self.references)
-        ]
-        self._weights = np.zeros((3, len(self.leaders)))
+        self.neighbours: dict[str, tuple[str, ...]] = {}
+        self.weights: dict[str, Weights] = {}
+        for follower in self.followers:
+            self.neighbours[follower.name], self.weights[follower.name] = self._edges(follower)
+        self._check_reachability()
+        self.blocks = self._evaluation_order()
+        self.follower = self.followers[0] if len(self.followers) == 1 else None
 
+    # ------------------------------------------------------------ validation
+    def _check_not_shared(self) -> None:
+        seen: dict[int, tuple[str, str]] = {}
+        for member in self.members:
+            objects = [("controller", member.controller), ("robot", member.robot), ("Pinocchio data", member.robot.data)]
+            if member.plant is not None:
+                objects.append(("plant", member.plant))
+            for kind, obj in objects:
+                other = seen.get(id(obj))
+                if other is not None and other[1] != member.name:
+                    raise ConfigurationError(
+                        f"robots '{other[1]}' and '{member.name}' share one {kind} object; each team member needs its "
+                        f"own (build a Robot and a Controller per member, e.g. Robot.load(...) twice)",
+                        robot=member.name, key=kind, value=other[1])
+                seen[id(obj)] = (kind, member.name)
 
+    def _edges(self, follower: Follower) -> tuple[tuple[str, ...], Weights]:
+        neighbours, weights = follower.neighbours, follower.weights
+        if neighbours is None:
+            names = tuple(leader.name for leader in self.leaders)
+        elif isinstance(neighbours, Mapping):
+            if weights is not None:
+                raise ConfigurationError(f"follower '{follower.name}': give the weights in neighbours={{name: weight}} "
+                                         "or as weights=, not both", robot=follower.name, key="weights")
+            names = tuple(neighbours)
+            weights = [neighbours[n] for n in names]
+        else:
+            names = tuple(neighbours)
+        if not names:
+            raise GraphError(f"follower '{follower.name}' has no neighbours; give it leaders or followers to follow",
+                             robot=follower.name, key="neighbours")
+        for name in names:
+            if name not in self.index:
+                raise GraphError(f"follower '{follower.name}': neighbour '{name}' is not a robot of the team "
+                                 f"{list(self.index)}", robot=follower.name, key="neighbours", value=name)
+            if name == follower.name:
+                raise GraphError(f"follower '{follower.name}' lists itself as a neighbour; a follower follows others",
+                                 robot=follower.name, key="neighbours", value=name)
+        if len(set(names)) != len(names):
+            raise GraphError(f"follower '{follower.name}': neighbours {list(names)} repeat a name",
+                             robot=follower.name, key="neighbours", value=list(names))
+        if weights is None:
+            raise ConfigurationError(f"follower '{follower.name}': give one weight per neighbour {list(names)} "
+                                     "(non-negative, summing to 1)", robot=follower.name, key="weights")
+        if not isinstance(weights, Weights):
+            try:
+                weights = ConstantWeights(weights)
+            except ConfigurationError as exc:
+                raise ConfigurationError(f"follower '{follower.name}': {exc}", robot=follower.name, key="weights",
+                                         value=list(weights)) from exc
+        if weights.count != len(names):
+            raise ConfigurationError(
+                f"follower '{follower.name}': {weights.count} weights for {len(names)} neighbours {list(names)}; give "
+                "one weight per neighbour", robot=follower.name, key="weights", value=weights.count)
+        return names, weights
+
+    def _check_reachability(self) -> None:
+        reached = {leader.name for leader in self.leaders}
+        changed = True
+        while changed:
+            changed = False
+            for follower in self.followers:
+                if follower.name in reached:
+                    continue
+                a = self.weights[follower.name].sample(0.0)[0]
+                if any(n in reached and w > 0 for n, w in zip(self.neighbours[follower.name], a)):
+                    reached.add(follower.name)
+                    changed = True
+        unreached = [f.name for f in self.followers if f.name not in reached]
+        if unreached:
+            raise GraphError(
+                f"followers {unreached} have no directed path (of positive weights) from a leader, so nothing keeps "
+                "them in the leaders' hull (I - A_FF would be singular); give each of them a leader or a follower "
+                "that is led", robot=unreached[0], key="neighbours", value=unreached)
+
+    def _evaluation_order(self) -> list[Block]:
+        """Leaders first, then the followers' strongly connected components in topological order."""
+        followers = [f.name for f in self.followers]
+        graph = {f: [n for n in self.neighbours[f] if n in self.neighbours] for f in followers}
+        components = _strongly_connected(followers, graph)
+        blocks = [Block(tuple(range(len(self.leaders))), cyclic=False)]
+        for component in components:
+            cyclic = len(component) > 1
+            blocks.append(Block(tuple(self.index[name] for name in component), cyclic))
+        return blocks
+
+    # ------------------------------------------------------------ the graph
     @property
     def roles(self) -> list[str]:
-        return ["leader"] * len(self.leaders) + (["follower"] if self.follower else [])
+        """'leader' or 'follower' per member, in team order."""
+        return [m.role for m in self.members]
 
-    def commands(self, t: float, states) -> list[np.ndarray]:
-        """Evaluate the controllers (leaders first) and the plant (ABA) at time t.
+    def coupling(self, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(A_FL, A_FF) at time t: the followers' weights on the leaders and on the followers."""
+        A_FL = np.zeros((len(self.followers), len(self.leaders)))
+        A_FF = np.zeros((len(self.followers), len(self.followers)))
+        for i, follower in enumerate(self.followers):
+            a = self.weights[follower.name].sample(t)[0]
+            for name, w in zip(self.neighbours[follower.name], a):
+                k = self.index[name]
+                if k < len(self.leaders):
+                    A_FL[i, k] = w
+                else:
+                    A_FF[i, k - len(self.leaders)] = w
+        return A_FL, A_FF
 
-        states -- list of (q, qd) per member (team order). Returns each member's joint
-        acceleration; each member's reference (X_ref, Xd_ref, Xdd_ref) is left in `references[k]`.
-        """
-        if len(states) != len(self.members):
-            raise ConfigurationError(f"{len(states)} states for {len(self.members)} robots {[m.name for m in self.members]}")
-        checked = []
-        for member, (q, qd) in zip(self.members, states):
-            ctrl = member.controller
-            checked.append((ctrl._as_vector(q, ctrl._shape_q, "q"), ctrl._as_vector(qd, ctrl._shape_v, "qd")))
-        return self.commands_validated(t, checked)
+    def closed_form_targets(self, leader_points: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """(I - A_FF)^-1 A_FL X_L: where the followers are at e = 0, for leader task points
+        `leader_points` (n_leaders x task_dim) at time t; one row per follower."""
+        A_FL, A_FF = self.coupling(t)
+        return np.linalg.solve(np.eye(len(self.followers)) - A_FF, A_FL @ np.asarray(leader_points, dtype=float))
 
-    def commands_validated(self, t: float, states) -> list[np.ndarray]:
-        """`commands` for states known to be float64 vectors of the right sizes (the simulation's)."""
-        follower = self.follower
-        qdds = []
-        if follower is not None:
-            follower_ref = self.references[-1]
-            follower_ref[:] = 0.0
-            weights = self._weights
-            follower.weights.sample_into(t, weights)
-            use_qdd = self.leader_acceleration == "model"
-        for z, ((q, qd), (sample_into, compute, forward_dynamics, robot, ref, x, xd, xdd)) in enumerate(
-            zip(states, self._leader_calls)
-        ):
-            sample_into(t, ref)
-            tau = compute(q, qd, x, xd, xdd).tau_applied
-            qdd = forward_dynamics(q, qd, tau)
-            qdds.append(qdd)
-            if follower is not None:
-                _add_weighted_leader(robot._J6, robot._dJ6, robot.rows, robot._X, qd, qdd, weights, z, use_qdd, follower_ref)
-        if follower is not None:
-            q, qd = states[-1]
-            tau = follower.controller.compute_validated(q, qd, follower_ref[0], follower_ref[1], follower_ref[2]).tau_applied
-            qdds.append(follower.plant.forward_dynamics(q, qd, tau))
-        return qdds
+    def reference_point(self, follower: str, points: Mapping[str, np.ndarray], t: float = 0.0) -> np.ndarray:
+        """X_ref of `follower` for the members' task points `points` (by name) at time t."""
+        a = self.weights[follower].sample(t)[0]
+        return sum(w * np.asarray(points[n], dtype=float) for n, w in zip(self.neighbours[follower], a))
 
-    def held_dynamics(self, states, torques) -> list[np.ndarray]:
-        """The plant under torques held since the last control instant (sample-and-hold)."""
-        return [m.plant.forward_dynamics(q, qd, tau) for m, (q, qd), tau in zip(self.members, states, torques)]
+    # ------------------------------------------------------------ user loops
+    def commands(self, t: float, states: Sequence[tuple[Any, Any]]) -> list[np.ndarray]:
+        """Evaluate every controller and plant at time t [s] for the states [(q, qd), ...] in team
+        order; returns each member's joint acceleration (from its plant). The references are left
+        in `references()`, the torques in each controller's `step`."""
+        return self._evaluation().commands(t, states)
+
+    def compute_torques(self, t: float, states: Sequence[tuple[Any, Any]]) -> list[np.ndarray]:
+        """The applied torques [N m] of every member at time t for the states [(q, qd), ...] (for
+        a real-time loop; "model" accelerations of the neighbours come from the plants, by default
+        the controllers' own models)."""
+        self._evaluation().commands(t, states)
+        return [m.controller.step.tau_applied.copy() for m in self.members]
+
+    def references(self) -> list[np.ndarray]:
+        """Each member's (X_ref, Xd_ref, Xdd_ref) of the last `commands` call."""
+        return [r.copy() for r in self._evaluation().references]
+
+    def _evaluation(self) -> Any:
+        evaluation = getattr(self, "_evaluation_engine", None)
+        if evaluation is None:
+            from ..sim.engine import TeamEngine
+
+            evaluation = TeamEngine(self, rows=1, dt=1.0)
+            self._evaluation_engine = evaluation
+        return evaluation
 
 
-@numba.njit(cache=True)
-def _add_weighted_leader(J6, dJ6, rows, X, qd, qdd, weights, z, use_qdd, ref):
-    """Add leader z's share to the follower's reference rows (X_ref, Xd_ref, Xdd_ref):
-    a X_L, ad X_L + a Xd_L, add X_L + 2 ad Xd_L + a Xdd_L, with (a, ad, add) = weights[:, z],
-    Xd_L = J qd and Xdd_L = Jdot qd (+ J qdd when the leaders' accelerations come from the model)."""
-    a, ad, add = weights[0, z], weights[1, z], weights[2, z]
-    for i in range(X.shape[0]):
-        r = rows[i]
-        velocity = 0.0
-        acceleration = 0.0
-        for j in range(qd.shape[0]):
-            velocity += J6[r, j] * qd[j]
-            acceleration += dJ6[r, j] * qd[j]
-            if use_qdd:
-                acceleration += J6[r, j] * qdd[j]
-        ref[0, i] += a * X[i]
-        ref[1, i] += ad * X[i] + a * velocity
-        ref[2, i] += add * X[i] + 2.0 * ad * velocity + a * acceleration
+def _strongly_connected(nodes: list[str], graph: dict[str, list[str]]) -> list[list[str]]:
+    """Tarjan's strongly connected components, returned so that every component comes after the
+    components it depends on (edges point from a follower to its neighbours)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    components: list[list[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            components.append(sorted(component, key=nodes.index))
+    for v in nodes:
+        if v not in index:
+            visit(v)
+    return components

@@ -6,6 +6,7 @@ sum a_z = 1; SPEC section 2).
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -27,13 +28,19 @@ def check_weights(a: np.ndarray, ad: np.ndarray, add: np.ndarray, t: float) -> N
         raise ConfigurationError(f"weight derivatives at t = {t} s must sum to 0 (sum a_z = 1 at all times)")
 
 
-class Weights:
-    """Convex-combination weights a(t) with derivatives."""
+class Weights(ABC):
+    """Convex-combination weights a(t) with derivatives, one per neighbour."""
 
     count: int
 
+    @abstractmethod
     def sample(self, t: float) -> Sample:
-        raise NotImplementedError
+        """(a, a_dot [1/s], a_ddot [1/s^2]) at time t [s]."""
+
+    def constant_value(self) -> np.ndarray | None:
+        """The weights when they do not vary in time (then the compiled integrator uses them
+        without Python), else None."""
+        return None
 
     def sample_into(self, t: float, out: np.ndarray) -> None:
         """Write (a, ad, add) at t into the rows of `out` (3, count): the simulation's hot path."""
@@ -47,11 +54,14 @@ class ConstantWeights(Weights):
         self._zero = np.zeros(self.count)
         check_weights(self.a, self._zero, self._zero, 0.0)
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         return self.a, self._zero, self._zero
 
-    def sample_into(self, t, out):
+    def sample_into(self, t: float, out: np.ndarray) -> None:
         out[0], out[1:] = self.a, 0.0
+
+    def constant_value(self) -> np.ndarray:
+        return self.a.copy()
 
 
 class BlendedWeights(Weights):
@@ -67,7 +77,7 @@ class BlendedWeights(Weights):
         self.t0, self.t1, self.count = float(t0), float(t1), len(self.start)
         self._path = MinimumJerk([self.start, self.end], [t0, t1])
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         return self._path.sample(t)
 
 
@@ -77,7 +87,7 @@ class CallableWeights(Weights):
     def __init__(self, function: Callable[[float], Sample], count: int):
         self.function, self.count = function, count
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         a, ad, add = (np.asarray(v, dtype=float) for v in self.function(t))
         if a.shape != (self.count,) or ad.shape != (self.count,) or add.shape != (self.count,):
             raise ConfigurationError(f"weights function gave shapes {a.shape}, {ad.shape}, {add.shape}; expected ({self.count},)")

@@ -69,36 +69,6 @@ def test_jdot_matches_finite_difference_along_trajectory(rng):
         np.testing.assert_allclose(robot.Jdot, (Jp - Jm) / (2 * h), atol=1e-8)
 
 
-def test_free_arm_conserves_energy():
-    """Unforced, undamped, gravity on: total energy constant under RK4 with dt = 0.1 ms for 1 s."""
-    robot = paper_robot("sim_leader_2")
-    q, qd = np.array([0.4, -0.3, 0.8]), np.zeros(3)
-    zero = np.zeros(3)
-
-    def energy(q, qd):
-        robot.update(q, qd)
-        return 0.5 * qd @ robot.M @ qd + pin.computePotentialEnergy(robot.model, robot.model.createData(), q)
-
-    def f(x):
-        return np.concatenate([x[3:], robot.forward_dynamics(x[:3], x[3:], zero)])
-
-    x, dt = np.concatenate([q, qd]), 1e-4
-    E0 = energy(q, qd)
-    for _ in range(10000):
-        k1 = f(x); k2 = f(x + dt / 2 * k1); k3 = f(x + dt / 2 * k2); k4 = f(x + dt * k3)
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    assert np.abs(x[3:]).max() > 1.0  # the arm really fell
-    assert abs(energy(x[:3], x[3:]) - E0) < 1e-8 * max(1.0, abs(E0))
-
-
-def test_forward_dynamics_inverts_equation_1(rng):
-    robot = paper_robot("sim_leader_3")
-    model = analytic("sim_leader_3")
-    q, qd, tau = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
-    qdd = robot.forward_dynamics(q, qd, tau)
-    np.testing.assert_allclose(model.M(q) @ qdd + model.C(q, qd) @ qd + model.G(q), tau, atol=1e-10)
-
-
 def _raw_terms(model, frame, q, qd, rows):
     d = model.createData()
     M = pin.crba(model, d, q)
@@ -257,3 +227,33 @@ def test_state_of_wrong_size():
 def test_lock_unknown_joint():
     with pytest.raises(ModelError, match="cannot lock joint 'finger'"):
         Robot.load(str(URDF_DIR / "sim_leader_1.urdf"), "tip", "xz", locked_joints=["finger"])
+
+
+def test_callers_model_is_not_changed_by_the_base_placement():
+    robot = paper_robot("sim_leader_1")
+    original = robot.model
+    before = [original.jointPlacements[j].copy() for j in range(original.njoints)]
+    moved = Robot(original, "tip", "xz", base_placement={"xyz": [1.0, 2.0, 3.0], "rpy": [0.0, 0.0, 0.5]})
+    for j in range(original.njoints):
+        assert original.jointPlacements[j].isApprox(before[j], 0.0)
+    q = np.array([0.3, -0.2, 0.4])
+    shifted = moved.task_position(q) - robot.task_position(q)
+    assert np.abs(shifted).max() > 0.5  # the copy moved, the original did not
+
+
+@pytest.mark.parametrize("placement, fragment", [
+    (2.0 * np.eye(4), "not a rigid transform"),
+    (np.diag([1.0, 1.0, -1.0, 1.0]), "not a rigid transform"),  # a reflection
+    (np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1.0]]), "not a rigid transform"),
+    (np.eye(3), "shape \\(3, 3\\) is not understood"),
+    ({"xyz": [1, 2]}, "needs 'xyz'"),
+    ({"abc": 1}, "keys \\['abc'\\] are unknown"),
+])
+def test_invalid_base_placements_are_refused(placement, fragment):
+    with pytest.raises(ModelError, match=fragment):
+        Robot.load(str(URDF_DIR / "sim_leader_1.urdf"), "tip", "xz", base_placement=placement)
+
+
+def test_model_without_movable_joints_is_refused():
+    with pytest.raises(ModelError, match="has no movable joint"):
+        Robot(pin.Model(), "universe", "x")

@@ -3,6 +3,7 @@
 import warnings
 
 import numpy as np
+from conftest import paper_controller
 import pinocchio as pin
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -73,8 +74,8 @@ def test_law_matches_straightforward_implementation(name, seed, gains, b, bound,
                else JointCombinationCost(n, gain=subtask_gain))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GravityBoundWarning)
-        ctrl = Controller(robot, phi=gains[0], lam=gains[1], sigma=gains[2], torque_limit=bound,
-                          nonlinearity=Atan(b), subtask=subtask, singularity=SingularityPolicy(threshold=1e-9))
+        ctrl = paper_controller(robot, phi=gains[0], lam=gains[1], sigma=gains[2], torque_limit=bound,
+                                nonlinearity=Atan(b), subtask=subtask, singularity=SingularityPolicy(threshold=1e-9))
     J, Jd, M, C, G, X = analytic_terms(name, q, qd)
     if np.sqrt(np.linalg.det(J @ J.T)) < 1e-3:
         return  # the straightforward inverse is unreliable there; the singular policy has its own tests
@@ -99,7 +100,7 @@ def test_law_matches_straightforward_implementation(name, seed, gains, b, bound,
 
 def test_null_space_term_does_not_move_the_task(rng):
     robot = paper_robot("sim_follower")
-    ctrl = Controller(robot, torque_limit=20, subtask=JointCombinationCost(3, gain=500.0))
+    ctrl = paper_controller(robot, torque_limit=20, subtask=JointCombinationCost(3, gain=500.0))
     for _ in range(20):
         q, qd = rng.uniform(-2, 2, 3), rng.normal(size=3)
         step = ctrl.compute(q, qd, np.zeros(2))
@@ -153,7 +154,7 @@ def test_zetadot_is_the_time_derivative_of_zeta(arm, which):
     rng = np.random.default_rng(7)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GravityBoundWarning)
-        ctrl = Controller(robot, torque_limit=100.0, subtask=_subtasks(robot)[which])
+        ctrl = paper_controller(robot, torque_limit=100.0, subtask=_subtasks(robot)[which])
     path = _polynomial_path(rng, robot.dof, robot.task_dim)
     for t in (0.0, 0.4):
         coarse, fine = _zeta_fd_errors(ctrl, path, t, 1e-3), _zeta_fd_errors(ctrl, path, t, 5e-4)
@@ -164,7 +165,7 @@ def test_zetadot_is_the_time_derivative_of_zeta(arm, which):
 def test_zetadot_includes_damping_rate_near_singularity():
     """Inside the damped region zetadot is still the exact derivative of the damped zeta."""
     robot = paper_robot("sim_leader_1")
-    ctrl = Controller(robot, torque_limit=20, singularity=SingularityPolicy(threshold=0.2, max_damping=0.3))
+    ctrl = paper_controller(robot, torque_limit=20, singularity=SingularityPolicy(threshold=0.2, max_damping=0.3))
     path = lambda t: (np.array([0.3, 0.05 + 0.2 * t, -0.02 + 0.1 * t]), np.array([0.0, 0.2, 0.1]),  # noqa: E731
                       np.array([0.5, 0.5]), np.zeros(2), np.zeros(2))
     with warnings.catch_warnings():
@@ -177,14 +178,14 @@ def test_zetadot_includes_damping_rate_near_singularity():
 
 def test_exact_law_away_from_singularities(rng):
     robot = paper_robot("sim_leader_1")
-    ctrl = Controller(robot, torque_limit=20.0)
+    ctrl = paper_controller(robot, torque_limit=20.0)
     step = ctrl.compute(np.array([0.4, 0.8, -0.6]), rng.normal(size=3), np.array([0.3, 0.5]))
     assert step.damping == 0.0 and step.manipulability > ctrl.singularity.threshold
 
 
 def test_stretched_arm_is_finite_bounded_and_warns():
     robot = paper_robot("sim_leader_1")
-    ctrl = Controller(robot, torque_limit=20.0)
+    ctrl = paper_controller(robot, torque_limit=20.0)
     x = np.array([0.5, 0.5])
     with pytest.warns(SingularityWarning, match=r"near-singular task Jacobian at q = \[0\.3 +0\. +0\. *\]"):
         step = ctrl.compute(np.array([0.3, 0.0, 0.0]), np.zeros(3), x)
@@ -202,7 +203,7 @@ def test_stretched_arm_is_finite_bounded_and_warns():
 
 def test_refuse_policy_raises_at_singularity():
     robot = paper_robot("sim_leader_1")
-    ctrl = Controller(robot, torque_limit=20.0, singularity=SingularityPolicy(max_damping=0.0))
+    ctrl = paper_controller(robot, torque_limit=20.0, singularity=SingularityPolicy(max_damping=0.0))
     with pytest.raises(SingularityError, match="J J\\^T is singular at q = "):
         ctrl.compute(np.zeros(3), np.zeros(3), np.array([0.5, 0.5]))
 
@@ -210,7 +211,7 @@ def test_refuse_policy_raises_at_singularity():
 def test_custom_nonlinearity_is_used():
     robot = paper_robot("sim_leader_1")
     tanh = CustomNonlinearity(lambda x: 0.5 * np.tanh(x), lambda x: 0.5 / np.cosh(x) ** 2, bound=0.5, slope_bound=0.5)
-    a = Controller(robot, torque_limit=20, nonlinearity=tanh)
+    a = paper_controller(robot, torque_limit=20, nonlinearity=tanh)
     q, qd, x = np.array([0.3, 0.4, 0.2]), np.array([0.1, 0.0, -0.2]), np.array([0.2, 0.9])
     step = a.compute(q, qd, x)
     J, Jd, M, C, G, X = analytic_terms("sim_leader_1", q, qd)
@@ -232,14 +233,26 @@ def test_custom_nonlinearity_validation():
 # ------------------------------------------------------------------ validation
 @pytest.fixture
 def ctrl():
-    return Controller(paper_robot("sim_leader_1"), torque_limit=20.0)
+    return paper_controller(paper_robot("sim_leader_1"), torque_limit=20.0)
 
 
 def test_state_size_errors(ctrl):
-    with pytest.raises(StateError, match=r"q has shape \(2,\), expected \(3,\)"):
+    with pytest.raises(StateError, match=r"q has shape \(2,\); expected \(3,\)"):
         ctrl.compute(np.zeros(2), np.zeros(3), np.zeros(2))
-    with pytest.raises(StateError, match=r"reference \(X, Xd, Xdd\) needs 2 entries each"):
+    with pytest.raises(StateError, match=r"x_ref has shape \(3,\); the reference needs 2 entries"):
         ctrl.compute(np.zeros(3), np.zeros(3), np.zeros(3))
+    with pytest.raises(StateError, match=r"q is complex"):
+        ctrl.compute(np.zeros(3) + 1j, np.zeros(3), np.zeros(2))
+
+
+def test_strided_and_list_inputs_give_the_same_torque(ctrl):
+    """Inputs are normalised before the kernel: a strided view, a list or float32 give the same result."""
+    q = np.array([0.3, 0.2, 0.1])
+    reference = ctrl.compute(q, np.zeros(3), np.array([0.5, 0.6])).tau_cmd.copy()
+    strided = np.zeros(6)
+    strided[::2] = q
+    np.testing.assert_array_equal(ctrl.compute(strided[::2], np.zeros(3), [0.5, 0.6]).tau_cmd, reference)
+    np.testing.assert_array_equal(ctrl.compute(list(q), [0, 0, 0], np.array([0.5, 0.6])).tau_cmd, reference)
 
 
 @pytest.mark.parametrize("where", ["q", "qd", "x_ref", "xd_ref", "xdd_ref"])
@@ -263,7 +276,7 @@ def test_gain_validation(kwargs, fragment):
     base = dict(torque_limit=20.0)
     base.update(kwargs)
     with pytest.raises(ConfigurationError, match=fragment):
-        Controller(paper_robot("sim_leader_1"), **base)
+        paper_controller(paper_robot("sim_leader_1"), **base)
 
 
 def test_atan_b_validation():
@@ -273,17 +286,17 @@ def test_atan_b_validation():
 
 def test_bound_below_gravity_warns():
     with pytest.warns(GravityBoundWarning, match=r"not above the largest gravity torque .* raise torque_limit"):
-        Controller(paper_robot("sim_leader_1"), torque_limit=3.0)
+        paper_controller(paper_robot("sim_leader_1"), torque_limit=3.0)
 
 
 def test_urdf_effort_limits_are_the_default_bound():
-    ctrl = Controller(paper_robot("exp_follower"))
+    ctrl = paper_controller(paper_robot("exp_follower"))
     np.testing.assert_array_equal(ctrl.torque_limit, [0.5] * 4)
 
 
 def test_panda_3d_task_matches_raw_pinocchio_terms(rng):
     robot = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finger_joint1", "panda_finger_joint2"], load_geometry=False)
-    ctrl = Controller(robot, torque_limit=87.0, subtask=JointLimitCost.from_robot(robot, 2.0))
+    ctrl = paper_controller(robot, torque_limit=87.0, subtask=JointLimitCost.from_robot(robot, 2.0))
     for _ in range(5):
         q, qd = pin.randomConfiguration(robot.model), rng.normal(size=7)
         xr, xdr, xddr = rng.normal(size=3) * 0.3, rng.normal(size=3), rng.normal(size=3)
@@ -313,10 +326,11 @@ def test_two_task_frames_stack_their_rows(rng):
     spec = PlanarArmSpec("six", (0.2,) * 6, (0.3,) * 6, "vertical", 30.0)
     frames = ["tip", "link_4"]
     robot = Robot.load(planar_arm_urdf_string(spec), frames, "xz")
-    ctrl = Controller(robot, torque_limit=30.0, subtask=JointCombinationCost(6, gain=2.0))
+    ctrl = paper_controller(robot, torque_limit=30.0, subtask=JointCombinationCost(6, gain=2.0))
     q, qd = rng.uniform(-1.5, 1.5, 6), rng.normal(size=6)
     xr, xdr, xddr = (rng.normal(size=4) * 0.1 for _ in range(3))
     tau = ctrl.compute(q, qd, xr, xdr, xddr).tau_cmd.copy()
+    robot.update(q, qd)
     d = robot.model.createData()
     pin.computeJointJacobiansTimeVariation(robot.model, d, q, qd)
     pin.updateFramePlacements(robot.model, d)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from robot_containment.errors import ScenarioError
-from robot_containment.control.references import Circle, Harmonic
+from robot_containment.control.references import Harmonic
 from robot_containment.scenario.loading import load_scenario, shipped_scenarios
 from robot_containment.control.subtasks import JointCombinationCost, JointLimitCost
 
@@ -50,8 +50,10 @@ def test_paper_experiment_values():
     np.testing.assert_allclose(team.follower.q0, [0, 0, -math.pi / 8, math.pi / 4])
     np.testing.assert_array_equal(team.follower.weights.a, [0.6, 0.2, 0.2])
     for leader, (r, th) in zip(team.leaders, [(0.2, 0.0), (0.12, 2 * math.pi / 3), (0.06, 4 * math.pi / 3)]):
-        assert isinstance(leader.reference, Circle)
-        np.testing.assert_allclose(leader.reference.sample(0.3)[0], [0.45 + r * np.cos(0.3 + th), 0.45 + r * np.sin(0.3 + th)])
+        for time in (0.3, 2.1):
+            x, xd, _ = leader.reference.sample(time)
+            np.testing.assert_allclose(x, [0.45 + r * np.cos(time + th), 0.45 + r * np.sin(time + th)], atol=1e-15)
+            np.testing.assert_allclose(xd, [-r * np.sin(time + th), r * np.cos(time + th)], atol=1e-15)
     assert team.follower.robot.task_axes == "xy" and team.leaders[0].robot.task_axes == "xz"
 
 
@@ -99,7 +101,7 @@ def test_minimal_user_scenario_builds(tmp_path):
 @pytest.mark.parametrize("old, new, key, fix", [
     ('duration = 1.0', 'duration = 1.0\nspeed = 3', "speed", "unknown key; allowed keys are"),
     ('weights = [0.5, 0.5]', 'weights = [0.7, 0.5]', "follower", "not a convex combination"),
-    ('weights = [0.5, 0.5]', 'weights = [1.0]', "leaders/follower", "1 weights for 2 leaders"),
+    ('weights = [0.5, 0.5]', 'weights = [1.0]', "follower.weights", "expected 2 entries, got 1"),
     ('reference = { type = "constant", point = [0.5, 0.5] }', 'reference = { type = "spiral" }', "leaders\\[0\\].reference.type", "'spiral' is unknown; use one of"),
     ('urdf = "sim_leader_1.urdf"', 'urdf = "nope.urdf"', "leaders\\[0\\].urdf", "not found .* fix the path"),
     ('q0 = [0.1, 0.2, 0.3]\ntorque_limit = 20.0\nreference = { type = "constant", point = [0.5, 0.5] }',

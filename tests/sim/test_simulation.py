@@ -14,11 +14,13 @@ from robot_containment.scenario.loading import load_scenario
 from robot_containment.sim.loop import simulate
 from robot_containment.control.subtasks import JointCombinationCost
 from robot_containment.team.graph import Follower, Leader, Team
+from robot_containment.sim.plant import PinocchioPlant
+from conftest import paper_controller
 
 
 def single_arm(torque_limit, q0=(np.pi / 7, np.pi / 7, -np.pi / 7), target=(-0.5, 0.7)):
     robot = paper_robot("sim_leader_1")
-    ctrl = Controller(robot, torque_limit=torque_limit, subtask=JointCombinationCost(3))
+    ctrl = paper_controller(robot, torque_limit=torque_limit, subtask=JointCombinationCost(3))
     return Team([Leader("L", ctrl, np.array(q0), reference=Constant(target))])
 
 
@@ -42,7 +44,7 @@ def test_single_arm_fixed_point(torque_limit, saturates):
     robot = ctrl.robot
     for k in range(0, len(result.t), 500):
         step = ctrl.compute(log.q[k], log.qd[k], np.array([-0.5, 0.7]))
-        np.testing.assert_allclose(robot.J @ step.phi, step.e + step.edot, atol=1e-12)
+        np.testing.assert_allclose(robot.task_jacobian(log.q[k]) @ step.phi, step.e + step.edot, atol=1e-12)
 
 
 def _paper_sim_team():
@@ -80,22 +82,25 @@ def test_storage_balance_at_fine_step(scenario):
 def test_balance_detects_a_wrong_model():
     """The balance is sharp: a plant 5 % heavier than the controller's model breaks it."""
     def run(plant):
-        ctrl = Controller(paper_robot("sim_leader_1"), torque_limit=20.0)
+        ctrl = paper_controller(paper_robot("sim_leader_1"), torque_limit=20.0)
         team = Team([Leader("L", ctrl, np.array([0.4, 0.4, -0.4]), plant=plant, reference=Constant([-0.5, 0.7]))])
-        return np.abs(simulate(team, 1.0, 1e-3).balance_residual).max()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return np.abs(simulate(team, 1.0, 1e-3).balance_residual).max()
 
     good = run(None)
-    bad = run(paper_robot("sim_leader_2"))  # the plant is a heavier, longer arm than the model
+    bad = run(PinocchioPlant.from_robot(paper_robot("sim_leader_2")))  # a heavier, longer arm than the model
     assert good < 1e-4 and bad > 100 * good, (good, bad)
 
 
 def test_follower_reference_is_weighted_leader_state_with_time_varying_weights():
-    scenario = load_scenario("paper-sim")
-    team = scenario.build_team()
-    team.follower.weights = BlendedWeights([1.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.5, 1.5)
+    built = load_scenario("paper-sim").build_team()
+    f = built.follower
+    team = Team(built.leaders, Follower(f.name, f.controller, f.q0,
+                                        weights=BlendedWeights([1.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.5, 1.5)))
     result = simulate(team, 2.0, 1e-3)
     XL = np.stack([log.X for log in result.leaders], axis=1)
-    a = result.leader_weights
+    a = result.weights["F"]
     np.testing.assert_allclose(result.follower.X_ref, np.einsum("tz,tzd->td", a, XL), atol=1e-12)
     k0, k1 = np.searchsorted(result.t, 0.4), len(result.t) - 1
     np.testing.assert_allclose(result.follower.X_ref[k0], result.leaders[0].X[k0], atol=1e-12)
@@ -105,8 +110,10 @@ def test_follower_reference_is_weighted_leader_state_with_time_varying_weights()
 
 
 def test_invalid_time_varying_weights_are_rejected_during_the_run():
-    team = _paper_sim_team()
-    team.follower.weights = CallableWeights(lambda t: (np.array([0.5, 0.5, t]), np.zeros(3), np.zeros(3)), 3)
+    built = _paper_sim_team()
+    f = built.follower
+    team = Team(built.leaders, Follower(f.name, f.controller, f.q0, weights=CallableWeights(
+        lambda t: (np.array([0.5, 0.5, 0.0]) if t < 0.05 else np.array([0.5, 0.5, t]), np.zeros(3), np.zeros(3)), 3)))
     with pytest.raises(ConfigurationError, match=r"weights a = .* at t = .* are not a convex combination"):
         simulate(team, 0.1, 1e-3)
 
@@ -122,7 +129,7 @@ def test_constant_weight_validation(weights, fragment):
 
 def test_weight_count_must_match_leaders():
     team = _paper_sim_team()
-    with pytest.raises(ConfigurationError, match="2 weights for 3 leaders"):
+    with pytest.raises(ConfigurationError, match="2 weights for 3 neighbours"):
         Team(team.leaders, Follower("F", team.follower.controller, team.follower.q0, weights=ConstantWeights([0.5, 0.5])))
 
 
@@ -134,7 +141,8 @@ def test_task_dimensions_must_match():
     spatial = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finger_joint1", "panda_finger_joint2"], load_geometry=False)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        follower = Follower("P", Controller(spatial, torque_limit=80.0), np.zeros(7), weights=ConstantWeights([0.3, 0.3, 0.4]))
+        follower = Follower("P", Controller(spatial, torque_limit=80.0), spatial.reference_configuration(),
+                            weights=ConstantWeights([0.3, 0.3, 0.4]))
     with pytest.raises(ConfigurationError, match="containment needs one task dimension"):
         Team(team.leaders, follower)
     assert URDF_DIR.is_dir()

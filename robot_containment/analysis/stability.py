@@ -1,0 +1,46 @@
+"""The stability condition (10) along a run (SPEC section 2, "Stability condition (10)").
+
+    phi_max < (B_min - Omega_max - Upsilon) / (epsilon varpi_max J_max N_max)
+
+Omega_max and J_max are sampled over the joint limits and the run's configurations; Upsilon is
+the supremum over t >= t0 of max_i |(M zetadot + C zeta - J^T Lambda edot)_i| along the run
+(SPEC typo 10), so the bound is a verdict on a run, reported as data.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..model.bounds import max_gravity_torque, max_jacobian_entry, sample_configurations
+
+
+def stability_bounds(member: Any, log: Any, t: np.ndarray, after: tuple[float, ...] = (0.0,),
+                     configurations: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """The right side of (10), one dict per start time in `after` (module docstring)."""
+    controller, robot = member.controller, member.robot
+    qs = sample_configurations(robot) if configurations is None else configurations
+    qs = np.vstack([qs, log.q[:: max(1, len(t) // 200)]])
+    omega = float(max_gravity_torque(robot, qs).max())
+    j_max = max_jacobian_entry(robot, qs)
+    p = controller.nonlinearity
+    denominator = robot.task_dim * p.slope_bound * j_max * p.bound
+    b_min, phi_max = float(controller.torque_limit.min()), float(controller.phi.max())
+    bounds = []
+    for start in after:
+        mask = t >= start
+        upsilon = float(log.upsilon[mask].max()) if np.any(mask) else math.nan
+        bound = (b_min - omega - upsilon) / denominator
+        bounds.append({
+            "phi_max": phi_max,
+            "bound": bound,
+            "after_s": start,
+            "B_min": b_min,
+            "Omega_max": omega,
+            "Upsilon": upsilon,
+            "J_max": j_max,
+            "satisfied": bool(phi_max < bound),
+        })
+    return bounds

@@ -1,0 +1,69 @@
+"""The storage function (11) as an accuracy certificate of a run (SPEC section 2).
+
+Along exact solutions V(t) - V(0) + integral of the dissipation (15) is 0 (less the jumps at
+limit-guard switches, which are logged), with or without saturation. The integrators make it
+O(dt^order) instead, so its size relative to V(0) says whether a run is numerically right:
+
+    relative residual = max_t |balance(t)| / max(V(0), V_FLOOR)
+
+Above `TOLERANCE` the run is flagged inaccurate, with the step that would bring the residual to
+a tenth of the tolerance, dt (0.1 tolerance / residual)^(1 / order). Under sample-and-hold
+control the balance also measures the sampling itself, which a smaller dt does not remove.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+TOLERANCE = 1e-3  # relative balance residual above which a run is flagged inaccurate
+V_FLOOR = 1e-9  # [J] floor of V(0) in the relative residual
+
+
+@dataclass(frozen=True)
+class Accuracy:
+    """The accuracy verdict of a run.
+
+    Attributes:
+        residual_max: max |V(t) - V(0) + D(t) - jumps| [J].
+        relative: residual_max / max(V(0), V_FLOOR).
+        tolerance: The relative tolerance.
+        ok: relative <= tolerance.
+        suggested_dt: [s] A step that would bring the residual within a tenth of the tolerance
+            (None when ok).
+        time_of_max: [s] When the residual is largest.
+    """
+
+    residual_max: float
+    relative: float
+    tolerance: float
+    ok: bool
+    suggested_dt: float | None
+    time_of_max: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def message(self, dt: float, sampled: bool) -> str:
+        advice = f"rerun with dt <= {self.suggested_dt:.2g} s" if self.suggested_dt else "rerun with a smaller dt"
+        if sampled:
+            advice += " (under sample-and-hold control part of it is the sampling: a shorter control period helps)"
+        return (f"the storage-function balance residual reached {self.residual_max:.3g} ({self.relative:.3g} of V(0), "
+                f"tolerance {self.tolerance:g}) at t = {self.time_of_max:.4g} s: the run at dt = {dt:g} s is "
+                f"integrated inaccurately; {advice}")
+
+
+def accuracy(result: Any, tolerance: float = TOLERANCE) -> Accuracy:
+    """The `Accuracy` of a `Result`."""
+    residual = np.abs(result.balance_residual)
+    k = int(np.argmax(residual)) if residual.size else 0
+    worst = float(residual[k]) if residual.size else 0.0
+    relative = worst / max(float(result.V[0]), V_FLOOR)
+    ok = bool(relative <= tolerance)
+    suggested = None
+    if not ok:
+        order = max(1, int(getattr(result, "order", 1)))
+        suggested = float(result.dt * (0.1 * tolerance / relative) ** (1.0 / order))
+    return Accuracy(worst, relative, tolerance, ok, suggested, float(result.t[k]) if residual.size else 0.0)

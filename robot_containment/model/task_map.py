@@ -1,0 +1,168 @@
+"""The task map: X, J and Jdot of a robot's task frames, in one place (SPEC section 1).
+
+The task of a robot is a selection of world coordinates (`axes`, e.g. "xz") of the positions
+of one or more operational frames. Row `k * len(axes) + a` of X is world axis `axes[a]` of frame
+`k`. J is the matching rows of the frames' linear Jacobians expressed in LOCAL_WORLD_ALIGNED,
+Jdot the rows of their time variation:
+
+    p        = R_parent p_local + t_parent
+    J_lin    = Jv - [p]x Jw                        (over the frame's supporting joints)
+    Jdot_lin = dJv - [p]x dJw - [p_dot]x Jw,        p_dot = J_lin qd
+
+from Pinocchio's world-frame joint Jacobians `data.J`, their time variation `data.dJ` and the
+joints' placements `data.oMi`, which `computeCoriolisMatrix` (the controller's hot path) or
+`computeJointJacobiansTimeVariation` fill. Every module that needs X, J or Jdot (the controller's
+kernel, the sub-tasks, the team's references, the viewer) uses this map; the arithmetic itself
+is the compiled `TaskMapKernel` that the law also runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import TaskFrameError
+
+AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+class TaskMap:
+    """Task frames x world axes of one model.
+
+    Args:
+        model: The Pinocchio model.
+        frames: Names of the task frames (operational frames of the model).
+        axes: World axes of each frame's position in the task ("xz", "xy", "xyz", ...).
+        robot: The robot's name, for messages.
+
+    Raises:
+        TaskFrameError: A frame does not exist, the axes are not a selection of x, y, z, a frame
+            cannot move along a selected axis, or the task has more rows than the robot joints.
+    """
+
+    def __init__(self, model: pin.Model, frames: str | Sequence[str], axes: str = "xyz", *, robot: str = "robot") -> None:
+        names = [frames] if isinstance(frames, str) else list(frames)
+        if not names or not all(isinstance(f, str) for f in names):
+            raise TaskFrameError(f"robot '{robot}': give one task frame name or a list of them, got {frames!r}",
+                                 robot=robot, value=frames)
+        if not isinstance(axes, str):
+            raise TaskFrameError(f"robot '{robot}': task_axes must be a string such as 'xz' or 'xyz', got {axes!r}",
+                                 robot=robot, value=axes)
+        self.robot = robot
+        self.frames = tuple(names)
+        self.frame_ids = tuple(self._frame_id(model, f) for f in names)
+        self.axes = self._check_axes(axes)
+        self.axis_index = tuple(AXIS_INDEX[a] for a in self.axes)
+        self.parent_joints = tuple(int(model.frames[f].parentJoint) for f in self.frame_ids)
+        self.offsets = np.array([np.array(model.frames[f].placement.translation) for f in self.frame_ids])
+        self.local_rotations = tuple(np.array(model.frames[f].placement.rotation) for f in self.frame_ids)
+        self.support = np.zeros((len(names), model.nv))
+        for k, joint in enumerate(self.parent_joints):
+            for j in model.supports[joint][1:]:
+                jm = model.joints[j]
+                self.support[k, jm.idx_v : jm.idx_v + jm.nv] = 1.0
+        self.dof = model.nv
+        self.dim = len(self.axes) * len(names)
+        self._check_reach(model)
+
+    # ------------------------------------------------------------ validation
+    def _frame_id(self, model: pin.Model, frame: str) -> int:
+        if not model.existFrame(frame):
+            available = [f.name for f in model.frames]
+            raise TaskFrameError(
+                f"robot '{self.robot}': task frame '{frame}' does not exist; available frames: {available}",
+                robot=self.robot, value=frame,
+            )
+        return int(model.getFrameId(frame))
+
+    def _check_axes(self, axes: str) -> str:
+        lowered = axes.lower()
+        if not lowered or any(a not in AXIS_INDEX for a in lowered) or len(set(lowered)) != len(lowered):
+            raise TaskFrameError(
+                f"robot '{self.robot}': task_axes '{axes}' is not a selection of world axes; use e.g. 'xz' "
+                "(vertical planar arm), 'xy' (horizontal planar arm) or 'xyz'",
+                robot=self.robot, value=axes,
+            )
+        return lowered
+
+    def _check_reach(self, model: pin.Model) -> None:
+        """Each selected axis must be movable by the joints (at a generic configuration)."""
+        if self.dim > model.nv:
+            raise TaskFrameError(
+                f"robot '{self.robot}': task dimension {self.dim} ({len(self.frames)} frame(s) x '{self.axes}') "
+                f"exceeds its {model.nv} joints; select fewer task axes",
+                robot=self.robot, value=self.dim,
+            )
+        q = pin.neutral(model) + 0.3 * np.arange(1, model.nq + 1) / model.nq
+        data = model.createData()
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for frame, fid in zip(self.frames, self.frame_ids):
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            for a in self.axes:
+                if np.abs(J[AXIS_INDEX[a]]).max() < 1e-12:
+                    moving = "".join(b for b in "xyz" if np.abs(J[AXIS_INDEX[b]]).max() >= 1e-12)
+                    raise TaskFrameError(
+                        f"robot '{self.robot}': task frame '{frame}' cannot move along world {a} (its Jacobian row "
+                        f"is zero), so task_axes '{self.axes}' does not match the arm; it moves along "
+                        f"'{moving}': choose task axes among those",
+                        robot=self.robot, value=self.axes,
+                    )
+
+    # ------------------------------------------------------------ kernel
+    def kernel_spec(self, data: pin.Data) -> dict:
+        """The buffers of `data` the compiled task map reads (see control/kernel/binding.py)."""
+        return {
+            "frames": len(self.frames),
+            "axes": len(self.axes),
+            "axis": self.axis_index,
+            "J": data.J,
+            "dJ": data.dJ,
+            "rotations": tuple(data.oMi[j].rotation for j in self.parent_joints),
+            "translations": tuple(data.oMi[j].translation for j in self.parent_joints),
+            "offsets": np.ascontiguousarray(self.offsets, dtype=float),
+            "support": np.ascontiguousarray(self.support, dtype=float),
+        }
+
+    def evaluator(self, data: pin.Data) -> "TaskMapEvaluator":
+        """A compiled evaluator of this map over `data`'s live buffers."""
+        return TaskMapEvaluator(self, data)
+
+    def labels(self) -> list[str]:
+        """Row labels, e.g. ['tip.x', 'tip.z']."""
+        return [f"{frame}.{a}" for frame in self.frames for a in self.axes]
+
+    def __repr__(self) -> str:
+        return f"TaskMap(frames={list(self.frames)}, axes='{self.axes}', dim={self.dim})"
+
+
+class TaskMapEvaluator:
+    """X, J, Jdot of a `TaskMap` at a state, on its own Pinocchio data.
+
+    `at(q, qd)` runs `computeJointJacobiansTimeVariation` and then the compiled map; the
+    arrays returned are this evaluator's buffers (overwritten by the next call).
+    """
+
+    def __init__(self, task: TaskMap, data: pin.Data) -> None:
+        from ..control.kernel.binding import task_map_kernel
+
+        self.task = task
+        self.data = data
+        self.X = np.zeros(task.dim)
+        self.J = np.zeros((task.dim, task.dof))
+        self.Jdot = np.zeros((task.dim, task.dof))
+        self._kernel = task_map_kernel(task, data)
+
+    def read(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """X, J, Jdot from the data's current content (filled by an algorithm at (q, qd))."""
+        self._kernel.evaluate(np.ascontiguousarray(qd, dtype=float), self.X, self.J, self.Jdot)
+        return self.X, self.J, self.Jdot
+
+    def at(self, model: pin.Model, q: np.ndarray, qd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """X [m], J, Jdot at (q, qd) (qd = 0 when not given)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        qd = np.zeros(self.task.dof) if qd is None else np.ascontiguousarray(qd, dtype=float)
+        pin.computeJointJacobiansTimeVariation(model, self.data, q, qd)
+        return self.read(qd)

@@ -1,0 +1,96 @@
+"""The logged signals of a run (SPEC section 6): a `RobotLog` per robot in a `Result`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class RobotLog:
+    """One robot's signals at the logged step times; arrays have one row per logged step."""
+
+    name: str
+    role: str  # "leader" or "follower"
+    torque_limit: np.ndarray  # [N m]
+    lower_limit: np.ndarray  # [rad]
+    upper_limit: np.ndarray  # [rad]
+    q: np.ndarray  # [rad]
+    qd: np.ndarray  # [rad/s]
+    X: np.ndarray  # [m]
+    X_ref: np.ndarray  # [m]
+    e: np.ndarray  # [m]
+    edot: np.ndarray  # [m/s]
+    tau_cmd: np.ndarray  # [N m] (8), the held command under sample-and-hold
+    tau_applied: np.ndarray  # [N m] S(tau_cmd) (2), or the held torque
+    kinetic_storage: np.ndarray  # 1/2 phi^T M phi
+    potential_storage: np.ndarray  # 1/2 P^T Phi P + 1/2 e^T Lambda e (limit rows included)
+    storage_integral: np.ndarray  # W(t)
+    dissipation_integral: np.ndarray  # integral of e^T dP/de Phi P + edot^T Lambda edot
+    upsilon: np.ndarray  # Theorem 1's Upsilon integrand
+    manipulability: np.ndarray  # sqrt(det(J J^T)) [m^eps]
+    damping: np.ndarray  # mu^2 [m^2]
+    limit_active: np.ndarray  # -1 / 0 / +1 per joint: the limit guard's rows
+    storage_jump: np.ndarray  # V jump at a limit-guard switch
+    status: np.ndarray  # kernel status bits
+
+    @property
+    def storage(self) -> np.ndarray:
+        """This robot's term of V(t) (eq. 11)."""
+        return self.kinetic_storage + self.potential_storage + self.storage_integral
+
+
+@dataclass
+class Result:
+    """A run: the logged times and one `RobotLog` per robot (team order)."""
+
+    t: np.ndarray  # [s]
+    robots: list[RobotLog]
+    dt: float  # [s]
+    integrator: str
+    control_period: float | None  # [s]; None for continuous-time control
+    wall_time_s: float = 0.0
+    weights: dict[str, np.ndarray] = field(default_factory=dict)  # follower -> a(t) over its neighbours
+    neighbours: dict[str, tuple[str, ...]] = field(default_factory=dict)  # follower -> neighbour names
+    log_every: int = 1
+    order: int = 1  # the integrator's order of accuracy
+
+    @property
+    def V(self) -> np.ndarray:
+        """The storage function (11) of the whole team."""
+        return sum(r.storage for r in self.robots)
+
+    @property
+    def storage_jumps(self) -> np.ndarray:
+        """The cumulative jump of V at limit-guard switches."""
+        return np.cumsum(sum(r.storage_jump for r in self.robots))
+
+    @property
+    def balance_residual(self) -> np.ndarray:
+        """V(t) - V(0) + integral of the dissipation - jumps at guard switches: 0 along exact solutions (15)."""
+        V = self.V
+        return V - V[0] + sum(r.dissipation_integral for r in self.robots) - (self.storage_jumps - self.storage_jumps[0])
+
+    def robot(self, name: str) -> RobotLog:
+        """The log of robot `name`."""
+        for r in self.robots:
+            if r.name == name:
+                return r
+        raise KeyError(f"no robot '{name}' in this result; robots are {[r.name for r in self.robots]}")
+
+    @property
+    def leaders(self) -> list[RobotLog]:
+        """The leaders' logs."""
+        return [r for r in self.robots if r.role == "leader"]
+
+    @property
+    def followers(self) -> list[RobotLog]:
+        """The followers' logs."""
+        return [r for r in self.robots if r.role == "follower"]
+
+    @property
+    def follower(self) -> RobotLog | None:
+        """The follower's log when there is exactly one (the paper's form), else None."""
+        followers = self.followers
+        return followers[0] if len(followers) == 1 else None
