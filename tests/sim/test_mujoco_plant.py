@@ -1,0 +1,202 @@
+"""MujocoPlant against Pinocchio: M, G and forward dynamics for every shipped URDF, an RK4 motion,
+joint limits (closed-form steady penetration of MuJoCo's soft constraint), base placement,
+locked joints (the Panda's fingers), and the errors."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robot_containment.errors import ConfigurationError, ModelError, StateError
+from robot_containment.model.loading import shipped_urdf_dir
+from robot_containment.model.robot import Robot, paper_robot
+from robot_containment.sim.mujoco_plant import (
+    MujocoPlant,
+    _example_robot_data_urdf,
+    rewrite_urdf,
+)
+
+pytest.importorskip("mujoco")
+
+SHIPPED = sorted(p.stem for p in shipped_urdf_dir().glob("*.urdf"))
+PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
+
+
+def full(M):
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def plant_for(name, **kwargs):
+    robot = paper_robot(name, **{k: v for k, v in kwargs.items() if k == "base_placement"})
+    return robot, MujocoPlant(shipped_urdf_dir() / f"{name}.urdf", robot=robot, **kwargs)
+
+
+def test_every_shipped_urdf_is_covered():
+    assert len(SHIPPED) == 8
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_mass_matrix_gravity_and_forward_dynamics_match_pinocchio(name, rng):
+    robot, plant = plant_for(name)
+    model, data = robot.model, robot.model.createData()
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, robot.dof)
+        qd = rng.uniform(-3.0, 3.0, robot.dof)
+        tau = rng.uniform(-5.0, 5.0, robot.dof)
+        np.testing.assert_allclose(plant.mass_matrix(q), full(pin.crba(model, data, q)), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(plant.gravity(q), pin.computeGeneralizedGravity(model, data, q), rtol=0, atol=1e-10)
+        qdd = pin.aba(model, data, q, qd, tau)
+        np.testing.assert_allclose(plant.forward_dynamics(q, qd, tau), qdd, rtol=1e-10, atol=1e-10 * np.abs(qdd).max())
+
+
+def test_base_placement_moves_gravity_like_pinocchio(rng):
+    base = {"xyz": [0.3, -0.2, 0.5], "rpy": [0.4, -0.3, 1.1]}
+    robot, plant = plant_for("sim_follower", base_placement=base)
+    plain = MujocoPlant(shipped_urdf_dir() / "sim_follower.urdf", check=False)
+    q = rng.uniform(-1, 1, 3)
+    np.testing.assert_allclose(plant.gravity(q), robot.gravity(q), rtol=0, atol=1e-10)
+    assert np.abs(plant.gravity(q) - plain.gravity(q)).max() > 0.1  # the tilt changes gravity's torque
+
+
+def test_one_second_rk4_motion_matches_a_hand_written_rk4_on_aba():
+    robot, plant = plant_for("sim_leader_1", timestep=1e-3)
+    model, data = robot.model, robot.model.createData()
+    q0, qd0, tau = np.array([-1.2, 0.3, -0.2]), np.array([0.1, -0.2, 0.3]), np.array([0.3, -0.2, 0.1])
+
+    def f(x):
+        return np.concatenate([x[3:], pin.aba(model, data, x[:3], x[3:], tau)])
+
+    x, h = np.concatenate([q0, qd0]), 1e-3
+    for _ in range(1000):
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    plant.reset(q0, qd0)
+    plant.set_torque(tau)
+    plant.step(1000)
+    assert plant.time == pytest.approx(1.0, abs=1e-12)
+    assert np.abs(np.concatenate([plant.q, plant.qd]) - x).max() < 1e-9
+    assert np.abs(x - np.concatenate([q0, qd0])).max() > 1.0  # a real motion (the arm swings)
+    np.testing.assert_array_equal(plant.torque, tau)  # held
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_joint_limits_hold_within_mujocos_constraint_softness(sign):
+    """exp_follower (horizontal: no gravity) with every joint pushed at B = 0.5 N m past a limit.
+
+    At rest at the limits the constraint forces balance the torques, and MuJoCo's soft limit
+    (reference acceleration -k d r, regularizer R = (1 - d) / d * invweight0, k = 1 / (d_max tc zeta)^2)
+    settles at the penetration r_i = (1 - d_max) (tc zeta)^2 invweight0_i |tau_i| for r_i beyond the
+    solimp width, with invweight0 = diag(M(q = 0)^-1) (Pinocchio)."""
+    robot, plant = plant_for("exp_follower")
+    tau = sign * 0.5 * np.ones(4)
+    plant.reset(np.array([0.3, 1.0, 0.5, 0.5]))
+    plant.set_torque(tau)
+    limit = plant.upper_limits if sign > 0 else plant.lower_limits
+    np.testing.assert_array_equal(limit, robot.upper_limits if sign > 0 else robot.lower_limits)
+    worst = 0.0
+    for _ in range(30):
+        plant.step(100)
+        worst = max(worst, float(np.max(sign * (plant.q - limit))))
+    penetration = sign * (plant.q - limit)
+    solref, solimp = plant.model.jnt_solref[0], plant.model.jnt_solimp[0]
+    timeconst, dampratio, d_max, width = solref[0], solref[1], solimp[1], solimp[2]
+    data = robot.model.createData()
+    invweight0 = np.diag(np.linalg.inv(full(pin.crba(robot.model, data, np.zeros(4)))))
+    expected = (1.0 - d_max) * (timeconst * dampratio) ** 2 * invweight0 * 0.5
+    assert np.all(expected > width)
+    np.testing.assert_allclose(penetration, expected, rtol=1e-6)
+    assert np.abs(plant.qd).max() < 1e-6  # at rest
+    assert penetration.max() < 0.06 and worst < 0.5  # within the softness; free, the arm would spin
+    # without the limits the same torques drive the joints far past them
+    plant.model.jnt_limited[:] = 0
+    plant.reset(np.array([0.3, 1.0, 0.5, 0.5]))
+    plant.set_torque(tau)
+    plant.step(3000)
+    assert np.max(sign * (plant.q - limit)) > 1.0
+
+
+def test_panda_with_locked_fingers_matches_the_reduced_model(rng):
+    urdf = _example_robot_data_urdf("panda")  # the meshed URDF of example_robot_data
+    assert "package://" in urdf.read_text() and ".stl" in urdf.read_text()
+    robot = Robot.load(urdf, "panda_hand_tcp", locked_joints=PANDA_FINGERS, load_geometry=False)
+    plant = MujocoPlant("panda", robot=robot)  # the example_robot_data name finds the same file
+    assert plant.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    model, data = robot.model, robot.model.createData()
+    for _ in range(3):
+        q = rng.uniform(robot.lower_limits, robot.upper_limits)
+        np.testing.assert_allclose(plant.mass_matrix(q), full(pin.crba(model, data, q)), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(plant.gravity(q), pin.computeGeneralizedGravity(model, data, q), rtol=0, atol=1e-10)
+    # fingers locked open at 4 cm: the hand's mass moves, and the plant must be told so
+    opened = Robot.load(urdf, "panda_hand_tcp", locked_joints=PANDA_FINGERS, load_geometry=False,
+                        locked_configuration={"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04})
+    with pytest.raises(ModelError, match="locked_configuration"):
+        MujocoPlant("panda", robot=opened)
+    matched = MujocoPlant(urdf, robot=opened, locked_configuration={"panda_finger_joint1": 0.04,
+                                                                       "panda_finger_joint2": 0.04})
+    q = rng.uniform(robot.lower_limits, robot.upper_limits)
+    np.testing.assert_allclose(matched.mass_matrix(q), full(pin.crba(opened.model, opened.model.createData(), q)),
+                               rtol=0, atol=1e-10)
+
+
+def test_joint_order_follows_our_model_by_name(rng):
+    """A URDF listing its joints in reverse: MuJoCo's order differs, our vectors do not."""
+    text = (shipped_urdf_dir() / "sim_leader_2.urdf").read_text()
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(text)
+    joints = [j for j in root if j.tag == "joint"]
+    for j in joints:
+        root.remove(j)
+    for j in reversed(joints):
+        root.append(j)
+    shuffled = ET.tostring(root, encoding="unicode")
+    robot = paper_robot("sim_leader_2")
+    plant = MujocoPlant(shuffled, robot=robot)
+    q = rng.uniform(-1, 1, 3)
+    np.testing.assert_allclose(plant.gravity(q), robot.gravity(q), atol=1e-10)
+    plant.reset(q, np.array([0.1, 0.2, 0.3]))
+    np.testing.assert_allclose(plant.q, q)
+    np.testing.assert_allclose(plant.qd, [0.1, 0.2, 0.3])
+
+
+def test_urdf_damping_is_dropped_unless_asked_for():
+    text = (shipped_urdf_dir() / "sim_leader_1.urdf").read_text()
+    damped = text.replace('<axis xyz="0.0 -1.0 0.0"/>', '<axis xyz="0.0 -1.0 0.0"/><dynamics damping="0.5" friction="0.0"/>')
+    assert damped != text
+    robot = paper_robot("sim_leader_1")
+    assert MujocoPlant(damped, robot=robot).model.dof_damping.max() == 0.0
+    plant = MujocoPlant(damped, robot=robot, urdf_damping=True)
+    np.testing.assert_allclose(plant.model.dof_damping, 0.5)
+    q, qd = np.array([0.2, 0.1, 0.0]), np.array([1.0, 0.0, 0.0])
+    M = plant.mass_matrix(q)
+    without = MujocoPlant(damped, robot=robot)
+    difference = plant.forward_dynamics(q, qd, np.zeros(3)) - without.forward_dynamics(q, qd, np.zeros(3))
+    np.testing.assert_allclose(M @ difference, -0.5 * qd, atol=1e-10)  # the damping torque -b qd
+
+
+def test_errors_name_the_input():
+    robot = paper_robot("sim_leader_1")
+    urdf = shipped_urdf_dir() / "sim_leader_1.urdf"
+    with pytest.raises(ModelError, match="does not exist"):
+        MujocoPlant("nowhere/arm.urdf")
+    with pytest.raises(ModelError, match="differs from robot"):
+        MujocoPlant(shipped_urdf_dir() / "sim_leader_2.urdf", robot=robot)
+    with pytest.raises(ModelError, match="not in this URDF"):
+        MujocoPlant(shipped_urdf_dir() / "sim_leader_1.urdf", robot=paper_robot("exp_follower"))
+    with pytest.raises(ConfigurationError, match="timestep"):
+        MujocoPlant(urdf, robot=robot, timestep=0.0)
+    with pytest.raises(ConfigurationError, match="integrator"):
+        MujocoPlant(urdf, robot=robot, integrator="leapfrog")
+    plant = MujocoPlant(urdf, robot=robot)
+    with pytest.raises(StateError, match="tau has shape"):
+        plant.set_torque(np.zeros(4))
+    with pytest.raises(StateError, match="non-finite"):
+        plant.reset(np.array([0.0, math.nan, 0.0]))
+    with pytest.raises(ConfigurationError, match="positive integer"):
+        plant.step(0)
+    with pytest.raises(ModelError, match="not a locked joint"):
+        rewrite_urdf(urdf.read_text(), ["joint_1", "joint_2"], {"joint_1": 0.3})
