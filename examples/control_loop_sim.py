@@ -95,8 +95,9 @@ class MujocoArm:
 
 def run(rate_hz: float = 1000.0, duration: float = 5.0, plant: str = "pinocchio", watchdog: str = "hold",
         rate_limit: float | None = None, busy_wait_s: float = 0.0, clock: Callable[[], float] = time.perf_counter,
-        sleep: Callable[[float], object] = time.sleep) -> tuple[LoopLog, np.ndarray]:
-    """Run the loop; returns its log and the task error |e(k T)| [m] of every cycle.
+        sleep: Callable[[float], object] = time.sleep) -> tuple[LoopLog, np.ndarray, np.ndarray]:
+    """Run the loop; returns its log, the task error |e(k T)| [m] of every cycle and the torque
+    the arm holds after the loop ended [N m] (zero: the loop's safe stop).
 
     Args:
         rate_hz: The loop rate [Hz].
@@ -117,7 +118,8 @@ def run(rate_hz: float = 1000.0, duration: float = 5.0, plant: str = "pinocchio"
     log = loop.run(duration)
     robot = arm.robot
     errors = np.array([np.linalg.norm(robot.task_position(q) - REFERENCE.sample(t)[0]) for q, t in zip(log.q[0], log.t)])
-    return log, errors
+    last = arm.tau if isinstance(arm, PinocchioArm) else arm.plant.torque
+    return log, errors, last
 
 
 def main() -> None:
@@ -129,10 +131,11 @@ def main() -> None:
     parser.add_argument("--rate-limit", type=float, default=None, help="torque-rate limit [N m/s] (default none)")
     parser.add_argument("--busy-wait", type=float, default=0.0, help="spin this long before each deadline [s]")
     args = parser.parse_args()
-    log, errors = run(args.rate, args.duration, args.plant, args.watchdog, args.rate_limit, args.busy_wait)
+    log, errors, last = run(args.rate, args.duration, args.plant, args.watchdog, args.rate_limit, args.busy_wait)
     s = log.summary()
-    print(f"{ARM} on the {args.plant} plant at {args.rate:g} Hz for {args.duration:g} s "
-          f"({s['cycles']} cycles, stopped: {s['stop_reason']})")
+    ran = log.t[-1] + log.period if log.cycles else 0.0
+    print(f"{ARM} on the {args.plant} plant at {args.rate:g} Hz: {ran:.2f} s of {args.duration:g} s "
+          f"({s['cycles']} cycles, stop: {s['stop_reason']}; torque held afterwards: {np.abs(last).max():g} N m)")
     print(f"  period jitter: std {s['jitter_std_s'] * 1e6:7.1f} us   max |.| {s['jitter_max_s'] * 1e6:7.1f} us")
     print(f"  late cycles:   {s['late_cycles']} (watchdog '{args.watchdog}', late after "
           f"{log.late_after * log.period * 1e6:.0f} us)   skipped deadlines: {s['skipped_deadlines']}")

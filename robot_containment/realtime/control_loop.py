@@ -41,6 +41,10 @@ Targets
   `send_torque(list)` receives one array per robot;
 - any `LoopTarget` subclass.
 
+Warm up before `run()`: the first `Controller.compute` loads the compiled law (tens to hundreds
+of milliseconds), which would make the first cycle late and skip the deadlines after it; call
+the controller once on the initial state first.
+
 The clock and the sleep function are injectable (`clock=`, `sleep=`) so tests and simulations
 can run the loop deterministically on a fake clock.
 """

@@ -18,6 +18,8 @@ Building the MuJoCo model (before MuJoCo compiles it, by rewriting the URDF text
   does;
 - the URDF's `<dynamics damping friction>` are dropped unless `urdf_damping=True` (Pinocchio's
   ABA has neither; MuJoCo would add joint damping and frictionloss);
+- links welded to the world (the root link and those fixed to it) lose their `<inertial>`: they
+  do not move, and MuJoCo rejects inertias that are not physically valid, which some URDFs ship;
 - the base placement (pin.SE3, 4x4 or {xyz, rpy}, default the robot's) places the URDF's root
   link in the world; gravity is MuJoCo's default (0, 0, -9.81) m/s^2, Pinocchio's too.
 MuJoCo's joint limits (from the URDF's `<limit lower upper>`) stay active: they act through
@@ -180,7 +182,38 @@ def rewrite_urdf(
         for child in list(joint):
             if child.tag in ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration"):
                 joint.remove(child)
+    _drop_static_inertia(root)
     return ET.tostring(root, encoding="unicode")
+
+
+def _drop_static_inertia(root: ET.Element) -> None:
+    """Remove `<inertial>` from the links welded to the world (the root link and every link reached
+    from it through fixed joints only): they do not move, so they do not enter M, C or G, and
+    MuJoCo would reject their inertia if it is not physically valid (some URDFs ship such values
+    on static parts, which Pinocchio accepts)."""
+    children: dict[str, list[str]] = {}
+    has_parent = set()
+    for joint in root.iter("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is None or child is None or joint.get("type") != "fixed":
+            if child is not None:
+                has_parent.add(child.get("link"))
+            continue
+        children.setdefault(str(parent.get("link")), []).append(str(child.get("link")))
+        has_parent.add(child.get("link"))
+    links = {link.get("name"): link for link in root.iter("link")}
+    static = [name for name in links if name not in has_parent]  # the root link(s)
+    seen = set()
+    while static:
+        name = static.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        static += children.get(name, [])
+        link = links.get(name)
+        if link is not None:
+            for inertial in link.findall("inertial"):
+                link.remove(inertial)
 
 
 class MujocoPlant:
@@ -289,8 +322,9 @@ class MujocoPlant:
             return spec.compile()
         except Exception as exc:
             raise ModelError(
-                f"{label}: MuJoCo cannot compile the plant model: {exc}. Moving bodies need a positive mass and "
-                "inertia in MuJoCo (Pinocchio accepts massless ones): give such links an <inertial>",
+                f"{label}: MuJoCo cannot compile the plant model: {exc}. MuJoCo needs a positive mass and a "
+                "physically valid inertia (positive eigenvalues, triangle inequality) for every moving link, "
+                "which Pinocchio does not check: fix the named link's <inertial> in the URDF",
                 value=label) from exc
 
     def _check_against(self, model: pin.Model, label: str) -> None:

@@ -40,8 +40,9 @@ def run_example(module, plant, rate_hz, duration):
 
 def test_example_equals_sample_and_hold_simulation():
     example = load_example()
-    log, errors = run_example(example, "pinocchio", 1000.0, 3.0)
+    log, errors, last = run_example(example, "pinocchio", 1000.0, 3.0)
     assert log.cycles == 3000 and not log.late.any()
+    np.testing.assert_array_equal(last, np.zeros(3))  # the arm is left with zero torque
     robot = paper_robot("sim_leader_1")
     ctrl = Controller(robot, torque_limit=20.0, subtask=JointCombinationCost(3))
     team = Team([Leader("L1", ctrl, example.Q0, reference=example.REFERENCE)])
@@ -54,9 +55,10 @@ def test_example_equals_sample_and_hold_simulation():
 def test_mujoco_plant_agrees_with_pinocchio_plant_over_20_s():
     """The issue's check for one arm: 1 ms control period, task points within 1e-6 m over 20 s."""
     example = load_example()
-    pin_log, pin_errors = run_example(example, "pinocchio", 1000.0, 20.0)
-    mj_log, _ = run_example(example, "mujoco", 1000.0, 20.0)
+    pin_log, pin_errors, _ = run_example(example, "pinocchio", 1000.0, 20.0)
+    mj_log, _, mj_last = run_example(example, "mujoco", 1000.0, 20.0)
     robot = paper_robot("sim_leader_1")
     tips = [np.array([robot.task_position(q) for q in log.q[0][::50]]) for log in (pin_log, mj_log)]
     assert np.abs(tips[0] - tips[1]).max() < 1e-6
     assert pin_errors[-1] < 1e-3  # and the arm is on its path by then
+    np.testing.assert_array_equal(mj_last, np.zeros(3))

@@ -200,3 +200,21 @@ def test_errors_name_the_input():
         plant.step(0)
     with pytest.raises(ModelError, match="not a locked joint"):
         rewrite_urdf(urdf.read_text(), ["joint_1", "joint_2"], {"joint_1": 0.3})
+
+
+BAD_INERTIA = '<inertial><mass value="0.001"/><inertia ixx="1e-8" ixy="5e-8" ixz="0" iyy="1e-8" iyz="0" izz="1e-8"/></inertial>'
+
+
+def test_invalid_inertia_on_a_static_link_is_dropped_on_a_moving_link_reported(rng):
+    """Some URDFs (tiago's antennas) carry non-positive-definite inertias on parts fixed to the base:
+    they do not move, so the plant drops them; on a moving link MuJoCo's refusal is reported."""
+    text = (shipped_urdf_dir() / "sim_leader_1.urdf").read_text()
+    antenna = (f'<link name="antenna">{BAD_INERTIA}</link><joint name="antenna_joint" type="fixed">'
+               '<parent link="base_link"/><child link="antenna"/><origin xyz="0.1 0 0.2"/></joint></robot>')
+    robot = paper_robot("sim_leader_1")
+    plant = MujocoPlant(text.replace("</robot>", antenna), robot=robot)
+    q = rng.uniform(-1, 1, 3)
+    np.testing.assert_allclose(plant.gravity(q), robot.gravity(q), atol=1e-10)
+    moving = text.replace("</robot>", antenna.replace('parent link="base_link"', 'parent link="link_3"'))
+    with pytest.raises(ModelError, match="fix the named link"):
+        MujocoPlant(moving, robot=robot, check=False)
