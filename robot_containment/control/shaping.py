@@ -60,7 +60,8 @@ t = 0 spike), a finite injected energy, so the conclusions hold from the state w
 on. A low-pass filter never makes d vanish while the command changes: for |dS(tau_cmd)/dt| <= rho
 its steady lag is |d| <= rho T_c, so dV_S/dt <= -dissipation + |phi|_1 rho T_c only gives
 ultimately bounded errors of order rho T_c, not convergence. Log phi^T d (and its integral) next
-to the balance to see the difference.
+to the balance to see the difference. Sample-and-hold control is itself such a deviation
+(d(t) = S(tau_cmd(t_k)) - S(tau_cmd(t)) within a period); the shapers add theirs on top.
 """
 
 from __future__ import annotations
