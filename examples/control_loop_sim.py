@@ -22,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from robot_containment import Controller, Harmonic, JointCombinationCost, paper_robot
+from robot_containment import Controller, Harmonic, Robot, paper_robot
 from robot_containment.control.shaping import TorqueRateLimiter
 from robot_containment.model.loading import shipped_urdf_dir
 from robot_containment.realtime import ControlLoop, LoopLog
@@ -93,6 +93,11 @@ class MujocoArm:
         self.plant.set_torque(tau)
 
 
+def make_controller(robot: Robot) -> Controller:
+    """The controller of the example: the package's defaults for a 1 ms loop, sized at Q0."""
+    return Controller(robot, torque_limit=20.0, control_period=1e-3, q_reference=Q0)
+
+
 def run(rate_hz: float = 1000.0, duration: float = 5.0, plant: str = "pinocchio", watchdog: str = "hold",
         rate_limit: float | None = None, busy_wait_s: float = 0.0, clock: Callable[[], float] = time.perf_counter,
         sleep: Callable[[float], object] = time.sleep) -> tuple[LoopLog, np.ndarray, np.ndarray]:
@@ -109,9 +114,7 @@ def run(rate_hz: float = 1000.0, duration: float = 5.0, plant: str = "pinocchio"
         clock, sleep: The time source and sleep function (inject fakes for a deterministic run).
     """
     arm = PinocchioArm(clock) if plant == "pinocchio" else MujocoArm(clock)
-    controller = Controller(arm.robot, phi=1.0, lam=1.0, sigma=1.0, torque_limit=20.0,
-                            subtask=JointCombinationCost(3))
-    controller.compute(Q0, np.zeros(3), *REFERENCE.sample(0.0))  # warm up: the first call loads the compiled law
+    controller = make_controller(arm.robot)
     shaping = None if rate_limit is None else TorqueRateLimiter(controller.torque_limit, rate_limit)
     loop = ControlLoop(controller, arm.read_state, arm.send_torque, rate_hz, reference=REFERENCE,
                        watchdog=watchdog, shaping=shaping, busy_wait_s=busy_wait_s, clock=clock, sleep=sleep)

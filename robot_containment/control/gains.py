@@ -16,6 +16,8 @@ The defaults scale with the arm (`Gains.for_robot`), at a reference configuratio
     Sigma  = omega diag(M(q_r))            [N m s/rad]
     Lambda = Phi = omega diag(Lambda_x)    Lambda_x = (J M^-1 J^T)^-1 (task-space inertia) [kg]
 
+with diag(Lambda_x) clipped to the arm's moving mass (near a singular q_r the task-space inertia
+along the singular direction grows without bound, and so would the gains elsewhere),
 with omega = min(omega_max, rho / (T lambda*)), lambda* = lambda_max(M^-1 (diag M + J^T diag(Lambda_x) J))
 so that T lambda_max(M^-1 D) = T omega lambda* <= rho (default rho = 0.2, omega_max = 20 1/s).
 Lambda = Phi cancels the e-term of the phi dynamics above, so phi decays at the rate of the
@@ -105,7 +107,8 @@ class Gains:
         M = robot.mass_matrix(q)
         J = robot.task_jacobian(q)
         inertia = np.diag(M).copy()
-        task_inertia = np.diag(task_space_inertia(M, J))
+        moving_mass = float(sum(robot.model.inertias[j].mass for j in range(1, robot.model.njoints)))
+        task_inertia = np.minimum(np.diag(task_space_inertia(M, J)), max(moving_mass, 1e-9))
         D = np.diag(inertia) + J.T @ np.diag(task_inertia) @ J
         rate = float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, D)))))
         omega = min(bandwidth, margin / (control_period * rate))

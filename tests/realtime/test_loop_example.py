@@ -6,8 +6,6 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_containment.control.controller import Controller
-from robot_containment.control.subtasks import JointCombinationCost
 from robot_containment.model.robot import paper_robot
 from robot_containment.sim.loop import simulate
 from robot_containment.team.graph import Leader, Team
@@ -44,8 +42,7 @@ def test_example_equals_sample_and_hold_simulation():
     assert log.cycles == 3000 and not log.late.any()
     np.testing.assert_array_equal(last, np.zeros(3))  # the arm is left with zero torque
     robot = paper_robot("sim_leader_1")
-    ctrl = Controller(robot, torque_limit=20.0, subtask=JointCombinationCost(3))
-    team = Team([Leader("L1", ctrl, example.Q0, reference=example.REFERENCE)])
+    team = Team([Leader("L1", example.make_controller(robot), example.Q0, reference=example.REFERENCE)])
     result = simulate(team, 3.0, 1e-3, control_period=1e-3)
     np.testing.assert_allclose(log.q[0], result.robots[0].q[:3000], rtol=0, atol=1e-10)
     np.testing.assert_allclose(errors, np.linalg.norm(result.robots[0].e[:3000], axis=1), rtol=0, atol=1e-10)
