@@ -73,18 +73,63 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ScenarioError(f"{path}: not valid TOML: {exc}", path=path) from exc
 
 
+MERGED_TABLES = ("defaults", "viewer")  # merged key by key under `extends`; other keys are replaced
+EXCLUSIVE = {"follower": "followers", "followers": "follower"}
+
+
+def _locate(source: str | Path, relative_to: Path | None = None) -> Path:
+    shipped = shipped_scenarios()
+    if str(source) in shipped:
+        return shipped[str(source)]
+    path = Path(source)
+    if relative_to is not None and not path.is_absolute() and not path.is_file():
+        path = relative_to.parent / path
+    if not path.is_file():
+        raise ScenarioError(f"scenario '{source}' is neither a shipped scenario {sorted(shipped)} nor a file",
+                            path=path, value=str(source))
+    return path
+
+
+def read_scenario_table(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The scenario table of `path`, with `extends = "<scenario>"` resolved: the base's table,
+    then this file's keys on top (`defaults` and `viewer` merged key by key, every other key
+    replaced; [[followers]] replaces the base's [follower] and the other way round).
+
+    Raises:
+        ScenarioError: An unreadable file, an `extends` that is not a string, or a cycle of `extends`.
+    """
+    data = read_toml(path)
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ScenarioError(f"{path}: extends: expected a scenario name or path (a string), got {base!r}", path=path,
+                            key="extends", value=base)
+    base_path = _locate(base, path)
+    if base_path.resolve() in _seen or base_path.resolve() == path.resolve():
+        raise ScenarioError(f"{path}: extends: '{base}' extends this file again (a cycle); remove one", path=path,
+                            key="extends", value=base)
+    merged = read_scenario_table(base_path, _seen + (path.resolve(),))
+    for key, value in data.items():
+        if key in MERGED_TABLES and isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+        if key in EXCLUSIVE:
+            merged.pop(EXCLUSIVE[key], None)
+    if "name" not in data:
+        merged["name"] = path.stem
+    return merged
+
+
 def load_scenario(source: str | Path) -> Scenario:
     """Read a scenario: a shipped name ('paper-sim') or a path to a TOML file.
 
     Raises:
         ScenarioError: Unknown name, unreadable or invalid file (the message names the key and the fix).
     """
-    shipped = shipped_scenarios()
-    path = shipped.get(str(source), Path(source))
-    if not path.is_file():
-        raise ScenarioError(f"scenario '{source}' is neither a shipped scenario {sorted(shipped)} nor a file",
-                            path=path, value=str(source))
-    return parse_scenario(read_toml(path), path)
+    path = _locate(source)
+    return parse_scenario(read_scenario_table(path), path)
 
 
 def parse_scenario(data: dict[str, Any], path: Path) -> Scenario:
