@@ -7,8 +7,10 @@ O(dt^order) instead, so its size relative to V(0) says whether a run is numerica
     relative residual = max_t |balance(t)| / max(V(0), V_FLOOR)
 
 Above `TOLERANCE` the run is flagged inaccurate, with the step that would bring the residual to
-a tenth of the tolerance, dt (0.1 tolerance / residual)^(1 / order). Under sample-and-hold
-control the balance also measures the sampling itself, which a smaller dt does not remove.
+a tenth of the tolerance, dt (0.1 tolerance / residual)^(1 / order). While a controller damps
+J J^T near a singularity the identity J phi = e + edot, and with it the balance, does not hold:
+the residual is accumulated over the steps without damping only (`damped_fraction` says how
+much of the run was left out).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class Accuracy:
         suggested_dt: [s] A step that would bring the residual within a tenth of the tolerance
             (None when ok).
         time_of_max: [s] When the residual is largest.
+        damped_fraction: Fraction of the logged steps left out because a controller damped.
     """
 
     residual_max: float
@@ -42,6 +45,7 @@ class Accuracy:
     ok: bool
     suggested_dt: float | None
     time_of_max: float
+    damped_fraction: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -57,7 +61,13 @@ class Accuracy:
 
 def accuracy(result: Any, tolerance: float = TOLERANCE) -> Accuracy:
     """The `Accuracy` of a `Result`."""
-    residual = np.abs(result.balance_residual)
+    balance = result.balance_residual
+    damped = np.zeros(len(balance), dtype=bool)
+    for log in result.robots:
+        damped |= log.damping > 0
+    steps = np.diff(balance)
+    exact = ~(damped[1:] | damped[:-1])
+    residual = np.abs(np.concatenate([[0.0], np.cumsum(np.where(exact, steps, 0.0))]))
     k = int(np.argmax(residual)) if residual.size else 0
     worst = float(residual[k]) if residual.size else 0.0
     relative = worst / max(float(result.V[0]), V_FLOOR)
@@ -66,4 +76,5 @@ def accuracy(result: Any, tolerance: float = TOLERANCE) -> Accuracy:
     if not ok:
         order = max(1, int(getattr(result, "order", 1)))
         suggested = float(result.dt * (0.1 * tolerance / relative) ** (1.0 / order))
-    return Accuracy(worst, relative, tolerance, ok, suggested, float(result.t[k]) if residual.size else 0.0)
+    return Accuracy(worst, relative, tolerance, ok, suggested, float(result.t[k]) if residual.size else 0.0,
+                    float(damped.mean()) if damped.size else 0.0)

@@ -46,9 +46,10 @@ from .gains import Gains, per_entry, sampled_stability
 from .kernel.binding import STATUS_DAMPED, STATUS_LIMIT, STATUS_NONFINITE, STATUS_SINGULAR, LawBinding
 from .nonlinearity import Atan, Nonlinearity
 from .saturation import Saturation
-from .subtasks import JointLimitCost, NoSubTask, SubTask, SubTaskSum
+from .subtasks import JointPostureCost, SubTask, SubTaskSum
 
-DEFAULT_POSTURE_GAIN = 1.0  # k of the default limit-centring sub-task (19)
+DEFAULT_POSTURE_GAIN = 1.0  # [1/s] k of the default posture sub-task
+DEFAULT_SINGULAR_FRACTION = 0.1  # the default damping threshold: this fraction of the reference manipulability
 SIGNALS = ("tau_cmd", "tau_applied", "e", "edot", "zeta", "zetadot", "phi", "delta", "psi", "X", "limit_active")
 SCALARS = ("manipulability", "damping", "dissipation", "storage_rate", "upsilon", "kinetic_storage",
            "potential_storage", "storage_jump")
@@ -150,12 +151,22 @@ class ControlStep:
         return signals
 
 
-def default_subtask(robot: Robot) -> SubTask:
-    """The default sub-task: the limit cost (19) over the joints with finite limits (none if no
-    joint is bounded)."""
-    if np.any(robot.bounded):
-        return JointLimitCost.from_robot(robot, DEFAULT_POSTURE_GAIN)
-    return NoSubTask(robot.dof)
+def default_subtask(robot: Robot, q_reference: np.ndarray | None = None) -> SubTask:
+    """The default sub-task: hold the reference posture in the null space (`JointPostureCost`,
+    k = 1/s); joint limits are the limit guard's."""
+    q = robot.reference_configuration() if q_reference is None else np.asarray(q_reference, dtype=float)
+    return JointPostureCost(q, DEFAULT_POSTURE_GAIN)
+
+
+def default_singularity_policy(robot: Robot, q_reference: np.ndarray) -> SingularityPolicy:
+    """The default damping threshold: 1e-3 m^epsilon, or a tenth of the manipulability at the
+    reference configuration for small arms (whose manipulability is small everywhere)."""
+    J = robot.task_jacobian(q_reference)
+    reference = math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
+    threshold = SingularityPolicy.threshold
+    if reference > 0:
+        threshold = min(threshold, DEFAULT_SINGULAR_FRACTION * reference)
+    return SingularityPolicy(threshold=threshold)
 
 
 class Controller:
@@ -169,8 +180,9 @@ class Controller:
         sigma: Sigma, positive, scalar or one per joint (overrides `gains`).
         torque_limit: B [N m], scalar or per joint; None takes the URDF effort limits.
         nonlinearity: P (default `Atan(1)`).
-        subtask: The null-space `SubTask`; None: `default_subtask(robot)` (limit centring).
-        singularity: The `SingularityPolicy`.
+        subtask: The null-space `SubTask`; None: `default_subtask` (hold the reference posture).
+        singularity: The `SingularityPolicy`; None: `default_singularity_policy` (1e-3, smaller for
+            small arms).
         limit_guard: A `JointLimitGuard`, True (the default guard), False (none); None: the default
             guard when the robot has joints with finite limits.
         control_period: [s] The period at which `compute` is called (or the simulation step):
@@ -228,14 +240,14 @@ class Controller:
         if not isinstance(self.nonlinearity, Nonlinearity):
             raise ConfigurationError("nonlinearity must be a Nonlinearity (e.g. Atan(b)) or a CustomNonlinearity",
                                      robot=robot.name, key="nonlinearity")
-        self.subtask = subtask if subtask is not None else default_subtask(robot)
+        self.subtask = subtask if subtask is not None else default_subtask(robot, self.q_reference)
         if not isinstance(self.subtask, SubTask):
             raise ConfigurationError(f"subtask must be a SubTask, got {type(self.subtask).__name__}",
                                      robot=robot.name, key="subtask")
         if self.subtask.dof != n:
             raise ConfigurationError(f"the sub-task is for {self.subtask.dof} joints, robot '{robot.name}' has {n}",
                                      robot=robot.name, key="subtask", value=self.subtask.dof)
-        self.singularity = singularity or SingularityPolicy()
+        self.singularity = singularity or default_singularity_policy(robot, self.q_reference)
         if limit_guard is None:
             limit_guard = bool(np.any(robot.bounded))
         if limit_guard is True:

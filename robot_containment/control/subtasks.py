@@ -124,6 +124,36 @@ class JointCombinationCost(QuadraticSubTask):
         self.r = np.zeros(dof)
 
 
+class JointPostureCost(QuadraticSubTask):
+    """f = 1/2 sum_j w_j (q_j - q_ref_j)^2: hold a posture in the null space (Psi = -k W (q - q_ref)).
+
+    The controller's default sub-task, at its reference configuration: the redundant joints keep
+    the posture the arm started in instead of drifting (towards a limit, a singularity or a pose
+    where gravity needs more torque than the joints have).
+
+    Args:
+        q_ref: [rad or m] The posture.
+        gain: k [1/s].
+        weights: w_j per joint (default 1).
+    """
+
+    def __init__(self, q_ref: Sequence[float], gain: float = 1.0, weights: Sequence[float] | None = None) -> None:
+        try:
+            q = np.asarray(q_ref, dtype=float)
+            w = np.ones(len(q)) if weights is None else np.asarray(weights, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigurationError("JointPostureCost: q_ref and weights must be lists of numbers", key="q_ref",
+                                     value=q_ref) from None
+        if q.ndim != 1 or w.shape != q.shape or not np.all(np.isfinite(q)) or not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise ConfigurationError("JointPostureCost: give one finite q_ref and one finite weight >= 0 per joint",
+                                     key="q_ref", value=np.asarray(q_ref).tolist())
+        self.dof, self.q_ref, self.weights = len(q), q, w
+        self.gain = _check_gain(gain, "JointPostureCost")
+        self.Q = np.diag(w)
+        self.r = w * q
+        self.offset = float(0.5 * np.sum(w * q**2))
+
+
 def _limits(lower: Sequence[float], upper: Sequence[float], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(lower, upper, bounded mask); unbounded joints (an infinite limit) are skipped by the costs."""
     lower_arr, upper_arr = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)

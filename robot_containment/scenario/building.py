@@ -202,7 +202,7 @@ def _subtask(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -
 
     builders = {
         "none": lambda: NoSubTask(robot.dof),
-        "default": lambda: default_subtask(robot),
+        "default": lambda: default_subtask(robot, q0),
         "joint_combination": combination,
         "joint_limits": lambda: JointLimitCost.from_robot(robot, gain),
         "joint_limit_barrier": barrier,

@@ -8,8 +8,10 @@ of (15)) along accurate runs; `analysis.summary` turns its size into an accuracy
 
 Control: continuous (the controller at every RK4 stage, the paper's simulation), or
 sample-and-hold at `control_period` (a multiple of dt): the torque computed at a control instant
-is held until the next; between instants the controllers are still evaluated once per step for
-the log (what they would command), and the storage integrand uses the held torque.
+is held until the next. Between instants the controllers are still evaluated at every stage,
+with the held torque applied: the log shows what they would command, and the storage integrand
+-phi^T (u - Delta) uses the torque u actually applied, so that the balance of (15) stays a
+check of the integration (the held torque is not S(tau(t)): see control/shaping.py).
 """
 
 from __future__ import annotations
@@ -135,7 +137,7 @@ def simulate(
     row = 0
     next_log = 0
     start = time.perf_counter()
-    evaluate, hold, advance = engine.evaluate, engine.hold, engine.advance
+    evaluate, advance = engine.evaluate, engine.advance
     for k in range(steps + 1):
         t = k * dt
         if ratio is None:
@@ -156,11 +158,9 @@ def simulate(
             progress(k, steps)
         if k == steps:
             break
+        stage_mode = MODE_CONTINUOUS if ratio is None else MODE_HOLD
         for s in range(1, stages):
-            if ratio is None:
-                evaluate(s, t + nodes[s] * dt, MODE_CONTINUOUS)
-            else:
-                hold(s, t + nodes[s] * dt)
+            evaluate(s, t + nodes[s] * dt, stage_mode)
         advance(t + dt, dt)
     result.wall_time_s = time.perf_counter() - start
     verdict = accuracy(result)
