@@ -386,8 +386,7 @@ def _build_visual(model: pin.Model, xml: str, label: str, base_dir: Path,
         raise MeshNotFoundError(f"{label}: the visual geometry cannot be built: {detail}; fix the meshes, or pass "
                                 "load_geometry=False if you do not need the viewer", value=detail) from failure
     for geometry in visual.geometryObjects:
-        if geometry.meshPath and not Path(geometry.meshPath).is_file() and geometry.meshPath not in ("BOX", "SPHERE",
-                                                                                                    "CYLINDER"):
+        if "/" in geometry.meshPath and not Path(geometry.meshPath).is_file():  # primitives are "BOX", "SPHERE", ...
             raise MeshNotFoundError(f"{label}: mesh '{geometry.meshPath}' of '{geometry.name}' was not found; pass "
                                     "package_dirs=[...] or load_geometry=False", value=geometry.meshPath)
     return visual

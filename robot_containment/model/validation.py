@@ -170,7 +170,11 @@ def parse_vector(text: str | None, size: int, where: str, source: str, *, joint:
     if len(parts) != size:
         raise _error(source, f"{where} = {text!r} needs {size} numbers separated by spaces", joint=joint,
                      value=text, **data)
-    return np.array([parse_number(p, where, source, joint=joint, **data) for p in parts])
+    for part in parts:
+        if not _NUMBER.fullmatch(part) or not math.isfinite(float(part)):
+            raise _error(source, f"{where} = {text!r}: {part!r} is not a finite number; write {size} finite decimal "
+                         "numbers separated by spaces", joint=joint, value=text, **data)
+    return np.array([float(p) for p in parts])
 
 
 def _optional_number(element: ET.Element | None, attribute: str, default: float | None, where: str, source: str,
@@ -640,6 +644,11 @@ def unsupported_joint_error(source: str, joint: str, kind: str, names: Sequence[
                 f"{example} (every other joint, the base included, is then locked), or lock the base with "
                 f"locked_joints=['{joint}'] (held at locked_configuration={{'{joint}': [x, y, z, qx, qy, qz, qw]}}, "
                 f"default the identity); joints are {list(names)}")
+    elif "Unbounded" in kind or kind.startswith("JointModelRUB"):
+        text = (f"joint '{joint}' is of type {kind}, which the controller cannot handle: Pinocchio's continuous joint "
+                "has two coordinates (cos, sin). Load the URDF file or text with Robot.load / load_model, which "
+                "makes URDF 'continuous' joints one-coordinate revolute joints without limits, or lock it with "
+                f"locked_joints=['{joint}']; joints are {list(names)}")
     else:
         text = (f"joint '{joint}' is of type {kind}, which the controller cannot handle (it needs joints with one "
                 f"coordinate: revolute, continuous or prismatic); lock it with locked_joints=['{joint}'] or keep "
