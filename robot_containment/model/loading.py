@@ -21,6 +21,7 @@ file, a custom `__init__`) are instantiated and their model is validated.
 from __future__ import annotations
 
 import copy
+import difflib
 import importlib
 import math
 import os
@@ -139,6 +140,11 @@ def load_model(
         MeshNotFoundError: A mesh does not resolve to a file.
     """
     dirs = _check_arguments(source, package_dirs, load_geometry, name, locked_configuration)
+    if joints is not None and not isinstance(joints, (str, bytes)):
+        try:  # a generator is read once; a set has no order to check
+            joints = set(joints) if isinstance(joints, (set, frozenset)) else list(joints)
+        except TypeError:
+            pass  # select_joints explains
     if isinstance(source, Path):
         text, is_path = str(source), True
     else:
@@ -189,6 +195,8 @@ def _read_file(path: Path) -> str:
     if not path.is_file():
         shipped = shipped_urdf_dir() / path.name
         hint = f" A shipped model of that name exists: {shipped}." if shipped.is_file() else ""
+        if not hint and path.parent == Path(".") and _erd_names_like(path.stem) == [path.stem]:
+            hint = f" An example_robot_data robot named '{path.stem}' exists: give source='{path.stem}'."
         raise ModelError(f"URDF file '{path}' does not exist; check the path.{hint}", value=str(path))
     try:
         return path.read_bytes().decode("utf-8")
@@ -274,7 +282,7 @@ def _build_model(xml: str, label: str, free_flyer: bool) -> pin.Model:
         try:
             model = (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer(), ROOT_JOINT) if free_flyer
                      else pin.buildModelFromXML(xml))
-        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on bad URDF content
+        except Exception as exc:  # noqa: BLE001 - any parser failure becomes a ModelError (ValueError, RuntimeError)
             failure = exc
     text = captured[0] if captured else ""
     reason = _urdfdom_reason(text)
@@ -295,7 +303,7 @@ def _load_rotor_parameters(model: pin.Model, srdf: Path, label: str) -> None:
     with _stderr_captured() as captured:
         try:
             pin.loadRotorParameters(model, str(srdf), False)
-        except Exception as exc:  # Pinocchio raises on a malformed SRDF
+        except Exception as exc:  # noqa: BLE001 - any SRDF failure becomes a ModelError
             failure = exc
     if failure is not None:
         reason = _urdfdom_reason(captured[0]) if captured else ""
@@ -378,7 +386,7 @@ def _build_visual(model: pin.Model, xml: str, label: str, base_dir: Path,
     with _stderr_captured() as captured:
         try:
             visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - any mesh-loading failure becomes a MeshNotFoundError
             failure = exc
     if failure is not None:
         reason = _urdfdom_reason(captured[0]) if captured else ""
@@ -456,8 +464,8 @@ def _robots_table() -> tuple[Mapping[str, type], object]:
     package) or example-robot-data-loaders (>= 6: the Python loaders, same module name, or
     `example_robot_data_loaders`)."""
     errors = []
-    for module_name in ("example_robot_data.robots_loader", "example_robot_data", "example_robot_data_loaders.robots_loader",
-                        "example_robot_data_loaders"):
+    for module_name in ("example_robot_data.robots_loader", "example_robot_data",
+                        "example_robot_data_loaders.robots_loader", "example_robot_data_loaders"):
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:
@@ -468,6 +476,18 @@ def _robots_table() -> tuple[Mapping[str, type], object]:
             return robots, module
     raise ModelError("example_robot_data robots need the packages example-robot-data and example-robot-data-loaders "
                      f"(pip install example-robot-data-loaders); importing them failed: {'; '.join(errors)}")
+
+
+def _erd_names_like(text: str) -> list[str]:
+    """example_robot_data names close to `text` (case-insensitive), best first; [] without erd."""
+    try:
+        robots, _ = _robots_table()
+    except ModelError:
+        return []
+    by_lower = {n.lower(): n for n in robots}
+    if text.lower() in by_lower:
+        return [by_lower[text.lower()]]
+    return [by_lower[n] for n in difflib.get_close_matches(text.lower(), list(by_lower), n=1, cutoff=0.75)]
 
 
 def _model_dir(loader: type, relative: str, module: object) -> Path:
@@ -503,13 +523,16 @@ def example_robot(robot_name: str) -> ExampleRobot:
     robots, module = _robots_table()
     loader = robots.get(robot_name)
     if loader is None:
-        raise ModelError(f"'{robot_name}' is neither a URDF file nor an example_robot_data robot; give a path to a "
-                         f".urdf file or one of {sorted(robots)}", value=robot_name)
+        close = _erd_names_like(robot_name)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ModelError(f"'{robot_name}' is neither a URDF file nor an example_robot_data robot.{hint} Give a path to "
+                         f"a .urdf file or one of {sorted(robots)}", value=robot_name)
     base = next((b for b in loader.__mro__ if b.__name__ == "RobotLoader"), None)
     custom = base is None or loader.__init__ is not base.__init__
     urdf_file = getattr(loader, "urdf_filename", "")
     if not urdf_file or getattr(loader, "sdf_filename", ""):
-        return ExampleRobot(robot_name, loader, None, None, bool(getattr(loader, "free_flyer", False)), None, False, True)
+        free_flyer = bool(getattr(loader, "free_flyer", False))
+        return ExampleRobot(robot_name, loader, None, None, free_flyer, None, False, True)
     relative = os.path.join(loader.path, loader.urdf_subpath, urdf_file)
     model_dir = _model_dir(loader, relative, module)
     srdf_file = getattr(loader, "srdf_filename", "")
@@ -527,7 +550,7 @@ def _load_with_loader(robot: ExampleRobot, joints, locked_joints, locked_configu
     with _stderr_captured() as captured:
         try:
             wrapper = robot.loader().robot
-        except Exception as exc:  # erd raises ValueError, OSError or ImportError depending on the robot
+        except Exception as exc:  # noqa: BLE001 - erd raises ValueError, OSError or ImportError by robot
             failure: Exception | None = exc
         else:
             failure = None

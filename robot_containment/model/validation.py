@@ -133,6 +133,12 @@ def _error(source: str, text: str, *, joint: str | None = None, value=None, **da
     return ModelError(f"{source}: {text}", joint=joint, value=value, **data)
 
 
+def _xacro_hint(text: str) -> str:
+    if "${" in text or "$(" in text:
+        return " (this is a xacro expression: expand the file first, e.g. `xacro arm.urdf.xacro > arm.urdf`)"
+    return ""
+
+
 def parse_number(text: str | None, where: str, source: str, *, joint: str | None = None, **data) -> float:
     """A finite URDF number from an attribute's text.
 
@@ -149,13 +155,16 @@ def parse_number(text: str | None, where: str, source: str, *, joint: str | None
     Raises:
         ModelError: The text is not a number, or is NaN or infinite.
     """
-    stripped = (text or "").strip()
+    if text is None:
+        raise _error(source, f"{where} is missing; write a finite decimal number such as \"0.5\"", joint=joint, **data)
+    stripped = text.strip()
     if not _NUMBER.fullmatch(stripped):
-        raise _error(source, f"{where} = {text!r} is not a number; write a finite decimal number such as \"0.5\"",
-                     joint=joint, value=text, **data)
+        raise _error(source, f"{where} = {text!r} is not a number; write a finite decimal number such as \"0.5\""
+                     f"{_xacro_hint(text)}", joint=joint, value=text, **data)
     number = float(stripped)
     if not math.isfinite(number):
-        raise _error(source, f"{where} = {text!r} is not finite; write a finite number", joint=joint, value=text, **data)
+        raise _error(source, f"{where} = {text!r} is not finite; write a finite number", joint=joint, value=text,
+                     **data)
     return number
 
 
@@ -166,14 +175,16 @@ def parse_vector(text: str | None, size: int, where: str, source: str, *, joint:
     Raises:
         ModelError: Wrong count, or an entry that is not a finite number.
     """
-    parts = (text or "").split()
+    if text is None:
+        raise _error(source, f"{where} is missing; write {size} numbers separated by spaces", joint=joint, **data)
+    parts = text.split()
     if len(parts) != size:
         raise _error(source, f"{where} = {text!r} needs {size} numbers separated by spaces", joint=joint,
                      value=text, **data)
     for part in parts:
         if not _NUMBER.fullmatch(part) or not math.isfinite(float(part)):
             raise _error(source, f"{where} = {text!r}: {part!r} is not a finite number; write {size} finite decimal "
-                         "numbers separated by spaces", joint=joint, value=text, **data)
+                         f"numbers separated by spaces{_xacro_hint(text)}", joint=joint, value=text, **data)
     return np.array([float(p) for p in parts])
 
 
@@ -334,7 +345,7 @@ class UrdfDocument:
 
     # ........................................................ reading
     @classmethod
-    def parse(cls, xml: str | ET.Element, source: str) -> "UrdfDocument":
+    def parse(cls, xml: str | ET.Element, source: str) -> UrdfDocument:
         """Read a URDF and check its syntax and its tree.
 
         Args:
@@ -359,7 +370,9 @@ class UrdfDocument:
                 raise _error(source, f"is not well-formed XML ({exc}); fix the URDF", value=str(exc)) from exc
         document_source, source = source, f"{source} is not a valid URDF"  # prefix of every message below
         if root_element.tag != "robot":
-            raise _error(source, f"the XML root element is <{root_element.tag}>, not <robot>; a URDF is "
+            kind = {"mujoco": " (this looks like a MuJoCo MJCF file)", "sdf": " (this looks like an SDF file)"}.get(
+                root_element.tag, "")
+            raise _error(source, f"the XML root element is <{root_element.tag}>, not <robot>{kind}; a URDF is "
                          "<robot name=...> with <link> and <joint> elements", value=root_element.tag)
         robot_name = root_element.get("name")
         if robot_name is None or not robot_name.strip():
@@ -425,7 +438,8 @@ class UrdfDocument:
             if limit is not None:
                 for attribute in ("effort", "velocity"):
                     if limit.get(attribute) is None:
-                        unit = "N m for a revolute joint, N for a prismatic one" if attribute == "effort" else "rad/s or m/s"
+                        unit = ("N m for a revolute joint, N for a prismatic one" if attribute == "effort"
+                                else "rad/s or m/s")
                         raise _error(source, f"{where} <limit> has no {attribute} attribute, which URDF requires; "
                                      f"add {attribute}=\"...\" ({unit}); joints are {names}", joint=name,
                                      attribute=attribute)
@@ -565,11 +579,11 @@ class UrdfDocument:
                 raise _error(source, f"joint '{joint.name}' has a negative effort limit {joint.effort:g}; effort is "
                              f"the largest |torque| [N m] (or force [N]) and must be >= 0; joints are {names}",
                              joint=joint.name, value=joint.effort, attribute="effort")
-            if joint.type in ("revolute", "prismatic") and joint.lower is not None and joint.upper is not None:
-                if joint.lower > joint.upper:
-                    raise _error(source, f"joint '{joint.name}' has lower limit {joint.lower:g} > upper limit "
-                                 f"{joint.upper:g}; swap them; joints are {names}", joint=joint.name,
-                                 value=(joint.lower, joint.upper), attribute="limit")
+            bounded = joint.type in ("revolute", "prismatic") and joint.lower is not None and joint.upper is not None
+            if bounded and joint.lower > joint.upper:
+                raise _error(source, f"joint '{joint.name}' has lower limit {joint.lower:g} > upper limit "
+                             f"{joint.upper:g}; swap them; joints are {names}", joint=joint.name,
+                             value=(joint.lower, joint.upper), attribute="limit")
         for name in kept:
             joint = self.joints[name]
             if joint.type in PINOCCHIO_TYPE_OF:
@@ -807,7 +821,8 @@ def validate_model(model: pin.Model, source: str, *, name: str | None = None) ->
         subtree_mass[model.parents[j]] += subtree_mass[j]
     armature = np.asarray(model.armature, dtype=float)
     if armature.shape == (model.nv,) and (not np.all(np.isfinite(armature)) or np.any(armature < 0)):
-        raise fail(f"armature {armature} has negative or non-finite entries; joints are {names}", value=armature.tolist())
+        raise fail(f"armature {armature} has negative or non-finite entries; joints are {names}",
+                   value=armature.tolist())
     lower, upper, effort = model.lowerPositionLimit, model.upperPositionLimit, model.effortLimit
     for j in range(1, model.njoints):
         i, joint = model.joints[j].idx_q, model.names[j]

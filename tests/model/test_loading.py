@@ -114,7 +114,8 @@ def test_dynamics_and_jacobian_match_pinocchio_on_the_same_urdf(loaded_arm, rng)
     bounded = np.isfinite(lower) & np.isfinite(upper)
     for _ in range(3):
         u = rng.uniform(0.1, 0.9, robot.dof)
-        q = np.where(bounded, np.where(bounded, lower, 0) + u * np.where(bounded, upper - lower, 0), 4 * np.pi * u - 2 * np.pi)
+        inside = np.where(bounded, lower, 0) + u * np.where(bounded, upper - lower, 0)
+        q = np.where(bounded, inside, 4 * np.pi * u - 2 * np.pi)  # unbounded joints beyond +-pi too
         qo = oracle_q(oracle, q)
         robot.update(q, np.zeros(robot.dof))
         M = pin.crba(oracle, data, qo)
@@ -122,8 +123,8 @@ def test_dynamics_and_jacobian_match_pinocchio_on_the_same_urdf(loaded_arm, rng)
         np.testing.assert_allclose(robot.M, M, rtol=0, atol=1e-10)
         np.testing.assert_allclose(robot.G, pin.computeGeneralizedGravity(oracle, data, qo), rtol=0, atol=1e-10)
         J = pin.computeFrameJacobian(oracle, data, qo, fid, pin.LOCAL_WORLD_ALIGNED)
-        np.testing.assert_allclose(pin.computeFrameJacobian(robot.model, ours_data, q, ours_fid, pin.LOCAL_WORLD_ALIGNED),
-                                   J, rtol=0, atol=1e-10)
+        ours = pin.computeFrameJacobian(robot.model, ours_data, q, ours_fid, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(ours, J, rtol=0, atol=1e-10)
         np.testing.assert_allclose(robot.J, J[:3], rtol=0, atol=1e-10)
         assert np.abs(robot.G).max() > 1e-3  # the comparison is not between zeros
 
@@ -221,23 +222,25 @@ def test_locked_configuration_matches_pinocchio(rng):
 @pytest.mark.parametrize(
     "kwargs, fragment",
     [
-        ({"locked_joints": ["elbow_joint"], "locked_configuration": {"wrist_9": 0.1}}, "names joint 'wrist_9', which "
-         "does not exist; joints are \\['shoulder_pan_joint'"),
-        ({"locked_joints": ["elbow_joint"], "locked_configuration": {"wrist_1_joint": 0.1}}, "'wrist_1_joint', which "
-         "is not locked"),
-        ({"locked_joints": ["elbow_joint"], "locked_configuration": {"elbow_joint": 9.0}}, "outside the joint's limits"),
+        ({"locked_joints": ["elbow_joint"], "locked_configuration": {"wrist_9": 0.1}}, ("names joint 'wrist_9', which "
+                                                                                        "does not exist; joints are "
+                                                                                        "\\['shoulder_pan_joint'")),
+        ({"locked_joints": ["elbow_joint"], "locked_configuration": {"wrist_1_joint": 0.1}},
+         "'wrist_1_joint', which is not locked"),
+        ({"locked_joints": ["elbow_joint"], "locked_configuration": {"elbow_joint": 9.0}},
+         "outside the joint's limits"),
         ({"locked_joints": ["elbow_joint"], "locked_configuration": {"elbow_joint": float("nan")}}, "must be a finite"),
         ({"locked_joints": ["elbow_joint"], "locked_configuration": {"elbow_joint": [0.1, 0.2]}}, "must be a finite"),
         ({"locked_joints": ["elbow_joint"], "locked_configuration": [0.1]}, "must map joint names to positions"),
         ({"locked_joints": "elbow_joint"}, r"not the string 'elbow_joint'; write locked_joints=\['elbow_joint'\]"),
         ({"joints": ["elbow_joint", "elbow_joint"]}, r"lists \['elbow_joint'\] more than once"),
-        ({"joints": ["elbow_joint", "shoulder_pan_joint"]}, r"not in the model's order.*write joints=\["
-         r"'shoulder_pan_joint', 'elbow_joint'\]"),
+        ({"joints": ["elbow_joint", "shoulder_pan_joint"]}, (r"not in the model's order.*write "
+                                                             r"joints=\['shoulder_pan_joint', 'elbow_joint'\]")),
         ({"joints": ["elbow_joint"], "locked_joints": ["wrist_1_joint"]}, "not both"),
         ({"joints": ["ee_fixed_joint"]}, "cannot keep joint 'ee_fixed_joint'.*it is a fixed joint"),
         ({"joints": [3]}, "holds 3, which is not a joint name"),
-        ({"locked_joints": ["finger"]}, r"cannot lock joint 'finger' \(locked_joints=\[...\]\): no such joint; joints "
-         r"are \['shoulder_pan_joint'"),
+        ({"locked_joints": ["finger"]}, (r"cannot lock joint 'finger' \(locked_joints=\[...\]\): no such "
+                                         r"joint; joints are \['shoulder_pan_joint'")),
         ({"package_dirs": 5}, "package_dirs must be a list of folders, not 5"),
         ({"name": 2}, "name must be a non-empty string"),
         ({"load_geometry": "yes"}, "load_geometry must be True or False"),

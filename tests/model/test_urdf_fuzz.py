@@ -12,8 +12,8 @@ hang fails and names the mutation. Derandomized, a bounded number of examples.
 from __future__ import annotations
 
 import copy
-import os
 import math
+import os
 import xml.etree.ElementTree as ET
 from collections import Counter
 from dataclasses import dataclass

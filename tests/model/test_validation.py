@@ -134,7 +134,8 @@ def test_link_without_inertial_that_leaves_m_singular_is_refused():
         l3.remove(l3.find("inertial"))
 
     with pytest.raises(ModelError, match=r"joint 'joint_3' moves no mass: the links it moves \(\['link_3', 'tip'\]\) "
-                       r"have no <inertial>.*Give link 'link_3' an <inertial> with mass > 0, or lock the joint") as info:
+                       r"have no <inertial>.*Give link 'link_3' an <inertial> with mass > 0, or lock the "
+                       r"joint") as info:
         load(mutated(edit))
     assert info.value.joint == "link_3" and info.value.value == "joint_3"
     assert JOINTS in str(info.value)
@@ -169,8 +170,8 @@ def test_point_mass_on_the_axis_is_refused_by_the_mass_matrix_check():
 def test_mimic_joint_is_refused_with_the_fix():
     """Issue 9.5: mimic joints were silently ignored."""
     text = mutated(lambda root: joint(root, "joint_3").append(ET.Element("mimic", {"joint": "joint_2"})))
-    with pytest.raises(ModelError, match=r"joint 'joint_3' mimics joint 'joint_2' \(<mimic>\), which Pinocchio ignores")\
-            as info:
+    with pytest.raises(ModelError, match=r"joint 'joint_3' mimics joint 'joint_2' \(<mimic>\), which Pinocchio "
+                       r"ignores") as info:
         load(text)
     assert "locked_joints=['joint_3']" in str(info.value) and JOINTS in str(info.value)
     assert info.value.joint == "joint_3" and info.value.value == "joint_2"
@@ -276,7 +277,8 @@ def test_several_roots_are_refused():
         (lambda r: joint(r, "joint_2").find("child").set("link", "nowhere"),
          r"joint 'joint_2': child link 'nowhere' does not exist"),
         (lambda r: link(r, "link_2").set("name", "link_1"), r"link 'link_1' is defined twice"),
-        (lambda r: joint(r, "joint_1").find("origin").set("xyz", "0 nan 0"), r"joint 'joint_1' <origin xyz> = '0 nan 0': 'nan' is not a finite number"),
+        (lambda r: joint(r, "joint_1").find("origin").set("xyz", "0 nan 0"),
+         r"joint 'joint_1' <origin xyz> = '0 nan 0': 'nan' is not a finite number"),
         (lambda r: joint(r, "joint_1").find("axis").set("xyz", "0 1"), r"<axis xyz> = '0 1' needs 3 numbers"),
         (lambda r: r.attrib.pop("name"), r"<robot> has no name attribute"),
         (lambda r: joint(r, "joint_2").remove(joint(r, "joint_2").find("limit")),
