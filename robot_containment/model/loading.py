@@ -421,14 +421,14 @@ def _locked_positions(model: pin.Model, selection: JointSelection, locked_config
             values = np.zeros(0)
         if values.shape != (nq,) or not np.all(np.isfinite(values)):
             what = "a finite number [rad or m]" if nq == 1 else f"{nq} finite numbers"
-            raise ModelError(f"{label}: locked_configuration['{joint}'] = {value!r} must be {what}", joint=joint,
-                             value=value, key="locked_configuration")
+            raise ModelError(f"{label}: locked_configuration['{joint}'] = {value!r} must be {what}; joints are "
+                             f"{names}", joint=joint, value=value, key="locked_configuration")
         if nq == 1:
             low, high = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
             if not low <= values[0] <= high:
                 raise ModelError(f"{label}: locked_configuration['{joint}'] = {values[0]:g} is outside the joint's "
-                                 f"limits [{low:g}, {high:g}]; choose a position inside them", joint=joint,
-                                 value=float(values[0]), key="locked_configuration")
+                                 f"limits [{low:g}, {high:g}]; choose a position inside them; joints are {names}",
+                                 joint=joint, value=float(values[0]), key="locked_configuration")
         if model.joints[j].shortname() == "JointModelFreeFlyer":
             norm = float(np.linalg.norm(values[3:]))
             if not math.isclose(norm, 1.0, rel_tol=0, abs_tol=1e-6):
@@ -454,7 +454,8 @@ def _reduce(model: pin.Model, visual: pin.GeometryModel | None, selection: Joint
     kept = list(reduced.names)[1:]
     if isinstance(joints, Sequence) and list(joints) != kept:
         raise ModelError(f"{label}: joints={list(joints)} are not in the model's order; q follows the model's order, "
-                         f"so write joints={kept}", value=list(joints), key="joints")
+                         f"so write joints={kept}; the model's joints are {list(selection.all_joints)}",
+                         value=list(joints), key="joints")
     return reduced, reduced_visual
 
 
