@@ -14,12 +14,14 @@ The worker loads a `Robot`, runs `robot.update(q, qd)` at a mid-range configurat
     {"outcome": "other", "type": "KeyError", "traceback": ...}    any other exception
 
 A RuntimeWarning counts as an exception (numpy overflow or invalid values in our code).
+{"segfault": true} makes the worker kill itself with SIGSEGV (to test the harness).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import traceback
 import warnings
@@ -61,7 +63,10 @@ def main() -> None:
     for line in sys.stdin:
         if not line.strip():
             continue
-        answers.write(json.dumps(run_case(json.loads(line))) + "\n")
+        request = json.loads(line)
+        if request.get("segfault"):  # for the harness's own test: die as a crash in C code would
+            os.kill(os.getpid(), signal.SIGSEGV)
+        answers.write(json.dumps(run_case(request)) + "\n")
         answers.flush()
 
 

@@ -216,6 +216,13 @@ def test_fuzz_reached_both_outcomes(worker):
     assert OUTCOMES["ok"] >= 10 and OUTCOMES["package"] >= 10, OUTCOMES
 
 
+def test_the_harness_reports_a_crash_and_recovers(worker):
+    """A worker killed by SIGSEGV is a failure with its signal, and the next case runs."""
+    assert worker.run({"segfault": True}) == {"outcome": "crash", "returncode": -11}
+    base = BASES[0]
+    assert worker.run({"source": base.text, "frame": base.frame, "axes": base.axes})["outcome"] == "ok"
+
+
 def test_unmutated_bases_load(worker):
     """Every base loads as it is (so refusals of mutants come from the mutations)."""
     for base in BASES:
