@@ -22,10 +22,9 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from worker_client import LoadingWorker
 
 from robot_containment.model.loading import example_robot
-
-from .worker_client import LoadingWorker
 
 URDF_DIR = Path(__file__).resolve().parents[2] / "urdf"
 FUZZ_EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "800"))  # more: FUZZ_EXAMPLES=6000 pytest ...

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from worker_client import LoadingWorker
 
 from robot_containment.errors import ModelError
 from robot_containment.model.loading import _stderr_captured, example_robot, load_model
@@ -21,8 +22,6 @@ from robot_containment.model.validation import (
     rigid_transform_problem,
     validate_model,
 )
-
-from .worker_client import LoadingWorker
 
 URDF_DIR = Path(__file__).resolve().parents[2] / "urdf"
 LEADER = (URDF_DIR / "sim_leader_1.urdf").read_text()  # joints joint_1..3, links link_1..3, tip
