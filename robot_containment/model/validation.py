@@ -560,9 +560,10 @@ class UrdfDocument:
                 floating root joint that Pinocchio adds may be listed too and is ignored here).
 
         Raises:
-            ModelError: No movable joint left; a kept joint that is floating or planar, mimics
-                another one, has a zero axis, lower >= upper or a negative effort; a moving link
-                with a negative mass or an unphysical inertia; a kept joint that moves no mass.
+            ModelError: No movable joint left; a joint with a zero axis, lower > upper or a negative
+                effort; a kept joint that is floating or planar, mimics another one or has
+                lower = upper; a moving link with a negative mass or an unphysical inertia; a kept
+                joint that moves no mass.
         """
         source, names = self.source, self.movable_joint_names
         kept = [j for j in selection.kept if j in self.joints]
@@ -600,7 +601,7 @@ class UrdfDocument:
                              f"revolute joint 'continuous', or lock it (locked_joints=['{name}']); joints are {names}",
                              joint=name, value=(joint.lower, joint.upper), attribute="limit")
         moving = self.moving_links(kept)
-        for link_name in moving:
+        for link_name in (n for n in self.links if n in moving):  # document order: the same error every run
             inertial = self.links[link_name].inertial
             if inertial is None:
                 continue
