@@ -19,18 +19,9 @@ import pinocchio as pin
 from ..control.kernel.binding import verify_live_data
 from ..errors import ModelError, StateError
 from .loading import load_model, shipped_urdf_dir
+from .validation import rigid_transform_problem, validate_model
 from .task_map import TaskMap, TaskMapEvaluator
 
-CONTROLLABLE_JOINTS = {
-    "JointModelRX": "revolute",
-    "JointModelRY": "revolute",
-    "JointModelRZ": "revolute",
-    "JointModelRevoluteUnaligned": "revolute",
-    "JointModelPX": "prismatic",
-    "JointModelPY": "prismatic",
-    "JointModelPZ": "prismatic",
-    "JointModelPrismaticUnaligned": "prismatic",
-}
 RIGID_TOLERANCE = 1e-9  # on R^T R - I and det R - 1 of a base placement
 
 
@@ -67,15 +58,13 @@ def as_se3(placement: Any, robot: str = "robot") -> pin.SE3:
             raise ModelError(
                 f"robot '{robot}': base placement of shape {matrix.shape} is not understood; give a pinocchio.SE3, "
                 "a 4x4 homogeneous matrix or a dict {'xyz': [...], 'rpy': [...]}", robot=robot, value=placement)
-    R, p = matrix[:3, :3], matrix[:3, 3]
-    rigid = (np.all(np.isfinite(matrix)) and np.abs(R.T @ R - np.eye(3)).max() < RIGID_TOLERANCE
-             and abs(np.linalg.det(R) - 1.0) < RIGID_TOLERANCE and np.allclose(matrix[3], [0, 0, 0, 1], atol=0))
-    if not rigid:
+    problem = rigid_transform_problem(matrix, RIGID_TOLERANCE)
+    if problem is not None:
         raise ModelError(
-            f"robot '{robot}': the base placement is not a rigid transform (its rotation block must be orthonormal "
-            "with determinant 1 and its last row 0 0 0 1); give a rotation and a translation, e.g. "
-            "{'xyz': [...], 'rpy': [...]}", robot=robot, value=np.array(matrix).tolist())
-    return pin.SE3(R.copy(), p.copy())
+            f"robot '{robot}': the base placement {problem}, so it is not a rigid transform (a rotation with "
+            "orthonormal columns and determinant 1, then a translation); give e.g. {'xyz': [...], 'rpy': [...]}",
+            robot=robot, value=np.array(matrix).tolist())
+    return pin.SE3(matrix[:3, :3].copy(), matrix[:3, 3].copy())
 
 
 class Robot:
@@ -195,27 +184,7 @@ class Robot:
 
     # ----------------------------------------------------------- validation
     def _check_joints(self, model: pin.Model) -> None:
-        names = list(model.names)[1:]
-        if model.nv == 0:
-            raise ModelError(
-                f"robot '{self.name}' has no movable joint (joints: {names or 'none'}); the controller needs at least "
-                "one revolute or prismatic joint: check the URDF or the joints you locked",
-                robot=self.name,
-            )
-        for j in range(1, model.njoints):
-            kind = model.joints[j].shortname()
-            if kind not in CONTROLLABLE_JOINTS:
-                if model.parents[j] == 0 and any(k in kind for k in ("FreeFlyer", "Planar", "Spherical")):
-                    hint = (f"a floating base cannot be controlled by this fixed-base law; keep the arm's joints with "
-                            f"Robot.load(..., joints=[...]) or lock the base with locked_joints=['{model.names[j]}']")
-                else:
-                    hint = ("use 'revolute' or 'prismatic' joints, or lock the joint with locked_joints=[...] "
-                            "(URDF 'continuous' joints are loaded as unbounded revolute joints by Robot.load)")
-                raise ModelError(
-                    f"robot '{self.name}': joint '{model.names[j]}' is of type {kind}, which the controller cannot "
-                    f"handle; {hint}. Joints: {names}",
-                    robot=self.name, joint=model.names[j], value=kind,
-                )
+        validate_model(model, self.name, name=self.name)
 
     def _apply_base_placement(self) -> None:
         base = self.base_placement

@@ -75,6 +75,10 @@ class TaskMap:
                 f"robot '{self.robot}': task frame '{frame}' does not exist; available frames: {available}",
                 robot=self.robot, value=frame,
             )
+        # a link and a joint may share a name (z1's 'gripperStator'): both frames sit at the same
+        # place; take the link's
+        if model.existFrame(frame, pin.BODY):
+            return int(model.getFrameId(frame, pin.BODY))
         return int(model.getFrameId(frame))
 
     def _check_axes(self, axes: str) -> str:

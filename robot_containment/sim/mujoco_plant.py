@@ -43,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigurationError, DivergenceError, ModelError, StateError
-from ..model.loading import load_model, shipped_urdf_dir
+from ..model.loading import example_robot, load_model, shipped_urdf_dir
 from ..model.robot import Robot, as_se3
 
 MOVABLE = ("revolute", "continuous", "prismatic")
@@ -75,30 +75,10 @@ def _urdf_text(source: str | Path) -> tuple[str, str]:
         shipped = shipped_urdf_dir() / path.name
         hint = f" A shipped model of that name exists: {shipped}." if shipped.is_file() else ""
         raise ModelError(f"URDF file '{path}' does not exist; check the path.{hint}", value=text)
-    try:
-        urdf = _example_robot_data_urdf(text)
-    except Exception as exc:  # an unknown name raises KeyError; a broken install other errors
-        raise ModelError(f"'{text}' is neither a URDF file, URDF text nor an example_robot_data robot ({exc!r}); "
-                         "give the path of the robot's .urdf file", value=text) from exc
+    urdf = example_robot(text).urdf_path
+    if urdf is None:
+        raise ModelError(f"example_robot_data's '{text}' is an SDF model; the MuJoCo plant needs a URDF", value=text)
     return urdf.read_text(), str(urdf)
-
-
-def _example_robot_data_urdf(name: str) -> Path:
-    """The URDF file of an example_robot_data robot, found without building the robot (its
-    loader's constructor loads every mesh).
-
-    Raises:
-        KeyError: No such robot.
-        ModelError: The robot is described by an SDF file, not a URDF.
-    """
-    from example_robot_data.robots_loader import ROBOTS
-    from example_robot_data.utils import getModelPath
-
-    loader = ROBOTS[name]
-    if not loader.urdf_filename:
-        raise ModelError(f"example_robot_data's '{name}' is an SDF model; the MuJoCo plant needs a URDF", value=name)
-    relative = Path(loader.path) / loader.urdf_subpath / loader.urdf_filename
-    return Path(loader.model_path or getModelPath(str(relative))) / relative
 
 
 def _locked_origin(joint: ET.Element, value: float, kind: str) -> None:

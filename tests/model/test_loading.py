@@ -354,9 +354,6 @@ def test_missing_visual_mesh_is_reported_but_collision_meshes_are_not_needed(tmp
         load_model(text.replace("</link>", visual, 1), package_dirs=[tmp_path])
 
 
-@pytest.mark.xfail(strict=True, reason="Robot._frame_id (robot.py) asks Pinocchio for a frame by name only; when a "
-                   "link and a joint share the name (z1's 'gripperStator', so100's 'gripper'), getFrameId raises "
-                   "ValueError 'Several frames match the filter'. Fix there: prefer the BODY frame.")
 def test_task_frame_named_like_a_joint():
     """Found by the fuzz test: z1 names a link and a joint 'gripperStator'; both frames sit at
     the same place, so the task frame is well defined."""

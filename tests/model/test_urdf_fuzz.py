@@ -190,22 +190,8 @@ def test_mutated_urdf_loads_or_raises_package_error(worker, base, operations, te
     else:
         source = text
     answer = worker.run({"source": source, "frame": base.frame, "axes": base.axes, "kwargs": base.kwargs})
-    if _known_frame_ambiguity(answer, text, base.frame):
-        answer = {"outcome": "known"}
     OUTCOMES[answer["outcome"]] += 1
-    assert answer["outcome"] in ("ok", "package", "known"), f"{description}\n-> {answer}"
-
-
-def _known_frame_ambiguity(answer: dict, text: str | bytes, frame: str) -> bool:
-    """The one known failure outside the loader: a task frame that names both a link and a
-    joint makes `Robot._frame_id` (robot.py) raise Pinocchio's ValueError "Several frames match
-    the filter". Reproduced and tracked by test_loading.py::test_task_frame_named_like_a_joint
-    (a strict xfail); only exactly that case is tolerated here."""
-    if answer.get("type") != "ValueError" or "Several frames match the filter" not in answer.get("traceback", ""):
-        return False
-    root = ET.fromstring(text)
-    return (frame in {link.get("name") for link in root.findall("link")}
-            and frame in {joint.get("name") for joint in root.findall("joint")})
+    assert answer["outcome"] in ("ok", "package"), f"{description}\n-> {answer}"
 
 
 def test_fuzz_reached_both_outcomes(worker):

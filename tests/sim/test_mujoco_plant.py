@@ -11,9 +11,9 @@ import pytest
 from robot_containment.errors import ConfigurationError, ModelError, StateError
 from robot_containment.model.loading import shipped_urdf_dir
 from robot_containment.model.robot import Robot, paper_robot
+from robot_containment.model.loading import example_robot
 from robot_containment.sim.mujoco_plant import (
     MujocoPlant,
-    _example_robot_data_urdf,
     rewrite_urdf,
 )
 
@@ -120,7 +120,7 @@ def test_joint_limits_hold_within_mujocos_constraint_softness(sign):
 
 
 def test_panda_with_locked_fingers_matches_the_reduced_model(rng):
-    urdf = _example_robot_data_urdf("panda")  # the meshed URDF of example_robot_data
+    urdf = example_robot("panda").urdf_path  # the meshed URDF of example_robot_data
     assert "package://" in urdf.read_text() and ".stl" in urdf.read_text()
     robot = Robot.load(urdf, "panda_hand_tcp", locked_joints=PANDA_FINGERS, load_geometry=False)
     plant = MujocoPlant("panda", robot=robot)  # the example_robot_data name finds the same file
