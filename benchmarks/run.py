@@ -280,9 +280,8 @@ def leaders_team(count: int) -> Team:
 def chain_team(n: int) -> Team:
     spec = PlanarArmSpec(f"chain{n}", (1.2 / n,) * n, (1.0 / n,) * n, "vertical", 50.0)
     robot = Robot.load(planar_arm_urdf_string(spec), "tip", "xz", load_geometry=False)
-    ctrl = Controller(robot, phi=1.0, lam=1.0, sigma=1.0, torque_limit=50.0, subtask=JointCombinationCost(n),
-                      limit_guard=False)
     q0 = np.full(n, 0.3 / n * 3)
+    ctrl = Controller(robot, torque_limit=50.0, q_reference=q0)  # the defaults: unit gains diverge on light links
     return Team([Leader("chain", ctrl, q0, reference=Harmonic(robot.task_position(q0), [0.05, 0.05], 1.0,
                                                               [np.pi / 2, 0.0]))])
 

@@ -46,6 +46,7 @@ from .gains import Gains, per_entry, sampled_stability
 from .kernel.binding import STATUS_DAMPED, STATUS_LIMIT, STATUS_NONFINITE, STATUS_SINGULAR, LawBinding
 from .nonlinearity import Atan, Nonlinearity
 from .saturation import Saturation
+from .shaping import CommandShaper
 from .subtasks import JointPostureCost, SubTask, SubTaskSum
 
 DEFAULT_POSTURE_GAIN = 1.0  # [1/s] k of the default posture sub-task
@@ -187,6 +188,10 @@ class Controller:
             guard when the robot has joints with finite limits.
         control_period: [s] The period at which `compute` is called (or the simulation step):
             sizes the default gains and the discrete-time check.
+        shaping: A `CommandShaper` (torque-rate limit, low-pass filter, ...) applied after (8) at
+            every `compute` with dt = control_period: `step.tau_applied` is then the shaped torque
+            (still within B) and `step.storage_rate` uses it (see control/shaping.py for what this
+            does to the storage-function argument).
         q_reference: [rad] The configuration at which default gains and the checks are evaluated
             (default: `robot.reference_configuration()`).
 
@@ -214,6 +219,7 @@ class Controller:
         limit_guard: JointLimitGuard | bool | None = None,
         control_period: float = 1e-3,
         q_reference: Any = None,
+        shaping: Any = None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise ConfigurationError(f"Controller needs a Robot, got {type(robot).__name__}; build one with "
@@ -248,6 +254,14 @@ class Controller:
             raise ConfigurationError(f"the sub-task is for {self.subtask.dof} joints, robot '{robot.name}' has {n}",
                                      robot=robot.name, key="subtask", value=self.subtask.dof)
         self.singularity = singularity or default_singularity_policy(robot, self.q_reference)
+        if shaping is not None:
+            if not isinstance(shaping, CommandShaper):
+                raise ConfigurationError(f"shaping must be a CommandShaper (TorqueRateLimiter, LowPassFilter, ...), got "
+                                         f"{type(shaping).__name__}", robot=robot.name, key="shaping")
+            if shaping.torque_limit.shape != (n,):
+                raise ConfigurationError(f"robot '{robot.name}': the shaper is for {shaping.torque_limit.size} joints, "
+                                         f"the robot has {n}", robot=robot.name, key="shaping")
+        self.shaping: CommandShaper | None = shaping
         if limit_guard is None:
             limit_guard = bool(np.any(robot.bounded))
         if limit_guard is True:
@@ -375,7 +389,15 @@ class Controller:
         status = self._evaluate()
         if status:
             self.handle_status(status, q_in, qd_in, self._ref)
+        if self.shaping is not None:
+            self._shape()
         return self.step
+
+    def _shape(self) -> None:
+        """The shaped torque as the applied one, and the storage rate -phi^T (u - Delta) with it."""
+        step = self.step
+        self.shaping.apply(step.tau_cmd, self.control_period, out=step.tau_applied)  # type: ignore[union-attr]
+        self.law.signal("storage_rate")[...] = -float(step.phi @ (step.tau_applied - step.delta))
 
     def _bind_normalised(self, q: Any, qd: Any, x_ref: Any, xd_ref: Any, xdd_ref: Any) -> None:
         robot, n, m = self.robot, self.robot.dof, self.robot.task_dim

@@ -115,6 +115,8 @@ class Robot:
         self._evaluator = self.task.evaluator(self.data)
         self._kinematics = self.task.evaluator(self.model.createData())
         self._gravity_data = self.model.createData()
+        self.source: str | None = None  # what `Robot.load` read (a path, URDF text or a name), for other simulators
+        self.locked_configuration: dict[str, float] = {}
 
     # ---------------------------------------------------------------- loading
     @classmethod
@@ -156,8 +158,11 @@ class Robot:
         """
         loaded = load_model(source, joints=joints, locked_joints=locked_joints, locked_configuration=locked_configuration,
                             package_dirs=package_dirs, load_geometry=load_geometry, name=name)
-        return cls(loaded.model, task_frame, task_axes, name=loaded.name, visual_model=loaded.visual_model,
-                   base_placement=base_placement)
+        robot = cls(loaded.model, task_frame, task_axes, name=loaded.name, visual_model=loaded.visual_model,
+                    base_placement=base_placement)
+        robot.source = str(source)
+        robot.locked_configuration = dict(locked_configuration or {})
+        return robot
 
     @classmethod
     def from_urdf(cls, path: str | Path, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs: Any) -> "Robot":

@@ -48,7 +48,8 @@ def build_team(spec: ScenarioSpec, path: Path) -> Team:
         member = _build_member(ctx, robot_spec, path, period, names, len([r for r in spec.robots if r.role == "leader"]))
         (leaders if robot_spec.role == "leader" else followers).append(member)
     try:
-        return Team(leaders, followers, leader_acceleration=spec.leader_acceleration)
+        return Team(leaders, followers, leader_acceleration=spec.leader_acceleration,
+                    acceleration_cutoff=spec.acceleration_cutoff, control_period=spec.control_period)
     except RobotContainmentError as exc:
         key = "followers" if followers else "leaders"
         if exc.robot is not None:
@@ -133,9 +134,24 @@ def _build_controller(ctx: Context, raw: dict[str, Any], key: str, robot: Robot,
         guard = JointLimitGuard(**{k: float(v) for k, v in guard.items()})
     gains = {g: raw[g] for g in ("phi", "lam", "sigma") if g in raw}
     subtask = _subtask(ctx, raw["subtask"], f"{key}.subtask", robot, q0) if "subtask" in raw else None
-    return Controller(robot, **gains, torque_limit=raw.get("torque_limit"), nonlinearity=nonlinearity,
-                      subtask=subtask, singularity=singularity, limit_guard=guard, control_period=period,
-                      q_reference=q0)
+    controller = Controller(robot, **gains, torque_limit=raw.get("torque_limit"), nonlinearity=nonlinearity,
+                            subtask=subtask, singularity=singularity, limit_guard=guard, control_period=period,
+                            q_reference=q0)
+    if "shaping" in raw:
+        controller.shaping = _shaping(raw["shaping"], controller)
+    return controller
+
+
+def _shaping(table: dict[str, Any], controller: Controller) -> Any:
+    """The command shaper of a `shaping = { rate_limit, cutoff_hz }` table (rate limit first)."""
+    from ..control.shaping import LowPassFilter, ShapingChain, TorqueRateLimiter
+
+    shapers: list[Any] = []
+    if "rate_limit" in table:
+        shapers.append(TorqueRateLimiter(controller.torque_limit, table["rate_limit"]))
+    if "cutoff_hz" in table:
+        shapers.append(LowPassFilter(controller.torque_limit, table["cutoff_hz"]))
+    return shapers[0] if len(shapers) == 1 else ShapingChain(shapers)
 
 
 def _build_plant(ctx: Context, raw: dict[str, Any], key: str, robot: Robot) -> PinocchioPlant | None:

@@ -50,6 +50,7 @@ def run_scenario(
     integrator: str | None = None,
     control_period: float | None = None,
     log_every: int = 1,
+    plant: str | None = None,
     strict: bool = False,
     progress: Callable[[int, int], None] | None = None,
     on_step: Callable[[int, float, Result], None] | None = None,
@@ -64,6 +65,7 @@ def run_scenario(
         integrator: Overrides the integrator ("rk4" or "euler").
         control_period: [s] Overrides the control period (sample-and-hold control).
         log_every: Log every N-th step (and the last).
+        plant: Overrides the scenario's plant ("pinocchio" or "mujoco").
         strict: Raise `AccuracyError` when the storage-function balance flags the run as
             inaccurate (the outcome is attached to the error as `error.data["outcome"]`).
         progress: Called as progress(k, N) about every 1 % of the steps.
@@ -88,6 +90,9 @@ def run_scenario(
             integrator or scenario.integrator,
             control_period if control_period is not None else scenario.control_period,
             log_every=log_every,
+            sensor_noise=scenario.sensor_noise,
+            control_delay=scenario.control_delay,
+            plant=plant or scenario.plant,
             progress=progress,
             on_step=on_step,
         )

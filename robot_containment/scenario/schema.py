@@ -3,8 +3,9 @@
 A scenario is a TOML table (see `scenario/files/paper-sim.toml`):
 
     name, description, duration [s], dt [s], integrator ("rk4" | "heun" | "euler"),
-    control_period [s], leader_acceleration ("model" | "omit"),
+    control_period [s], leader_acceleration ("model" | "omit" | "estimated"), acceleration_cutoff [Hz],
     sensor_noise = { q = <rad>, qd = <rad/s>, seed = <int> }, control_delay = <periods>,
+    plant ("pinocchio" | "mujoco"), extends = "<scenario>" (see loading.py),
     [defaults]        robot keys merged into every robot (controller and plant settings)
     [[leaders]]       robot keys + reference
     [[followers]]     robot keys + neighbours = { L1 = 0.3, F2 = 0.7 } (or a list and weights)
@@ -14,8 +15,8 @@ A scenario is a TOML table (see `scenario/files/paper-sim.toml`):
 Robot keys: name, urdf | example_robot_data, task_frame, task_axes, base_placement {xyz, rpy},
 joints, locked_joints, locked_configuration {joint = value}, package_dirs, q0, qd0, torque_limit,
 phi, lam, sigma, nonlinearity {type = "atan", b}, subtask, singularity {threshold, max_damping},
-limit_guard (bool or {margin, max_margin, gain}), plant {mass_scale, inertia_scale,
-length_scale, joint_offset, viscous_friction, coulomb_friction}.
+limit_guard (bool or {margin, max_margin, gain}), shaping {rate_limit [N m/s], cutoff_hz [Hz]},
+plant {mass_scale, inertia_scale, length_scale, joint_offset, viscous_friction, coulomb_friction}.
 
 Every error is a `ScenarioError` whose message starts with "<file>: <key>: " and says how to fix it.
 Angles may be written as numbers or strings such as "pi/7", "-2pi/5", "3*pi/4".
@@ -32,15 +33,18 @@ from typing import Any
 from ..errors import ScenarioError
 
 TOP_KEYS = {"name", "description", "duration", "dt", "integrator", "control_period", "leader_acceleration",
-            "sensor_noise", "control_delay", "defaults", "leaders", "follower", "followers", "viewer"}
-CONTROL_KEYS = {"torque_limit", "phi", "lam", "sigma", "nonlinearity", "subtask", "singularity", "limit_guard", "plant"}
+            "acceleration_cutoff", "sensor_noise", "control_delay", "plant", "defaults", "leaders", "follower",
+            "followers", "viewer"}
+CONTROL_KEYS = {"torque_limit", "phi", "lam", "sigma", "nonlinearity", "subtask", "singularity", "limit_guard", "plant",
+                "shaping"}
 MODEL_KEYS = {"name", "urdf", "example_robot_data", "task_frame", "task_axes", "base_placement", "joints",
               "locked_joints", "locked_configuration", "package_dirs", "q0", "qd0"}
 LEADER_KEYS = MODEL_KEYS | CONTROL_KEYS | {"reference"}
 FOLLOWER_KEYS = MODEL_KEYS | CONTROL_KEYS | {"neighbours", "weights"}
 PLANT_KEYS = {"mass_scale", "inertia_scale", "length_scale", "joint_offset", "viscous_friction", "coulomb_friction"}
 INTEGRATORS = ("rk4", "heun", "euler")
-ACCELERATIONS = ("model", "omit")
+ACCELERATIONS = ("model", "omit", "estimated")
+PLANT_ENGINES = ("pinocchio", "mujoco")
 ANGLE = re.compile(r"^\s*([+-]?)\s*(\d+(?:\.\d*)?)?\s*\*?\s*pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -179,6 +183,8 @@ class ScenarioSpec:
     sensor_noise: dict[str, float] | None
     control_delay: int
     robots: list[RobotSpec]
+    plant: str = "pinocchio"
+    acceleration_cutoff: float = 20.0
     viewer: dict[str, Any] = field(default_factory=dict)
 
 
@@ -244,6 +250,11 @@ def check_robot(ctx: Context, spec: dict[str, Any], key: str, role: str) -> None
                 ctx.scalar_or_vector(v, f"{key}.plant.{k}", non_negative=True)
             else:
                 ctx.scalar_or_vector(v, f"{key}.plant.{k}", positive=True)
+    if "shaping" in spec:
+        table = ctx.table(spec["shaping"], f"{key}.shaping")
+        ctx.check_keys(table, {"rate_limit", "cutoff_hz"}, f"{key}.shaping")
+        for k, v in table.items():
+            ctx.scalar_or_vector(v, f"{key}.shaping.{k}", positive=True)
     if role == "leader" and "reference" not in spec:
         raise ctx.error(f"{key}.reference", "missing; give the leader's desired path, e.g. "
                                             "{ type = \"circle\", center = \"start\", radius = 0.03 }")
@@ -310,9 +321,13 @@ def parse_spec(data: dict[str, Any], path: Path | str) -> ScenarioSpec:
                  "qd": ctx.number(table.get("qd", 0.0), "sensor_noise.qd", non_negative=True),
                  "seed": float(ctx.integer(table.get("seed", 0), "sensor_noise.seed"))}
     delay = ctx.integer(data.get("control_delay", 0), "control_delay")
-    if (noise is not None or delay) and period is None:
-        raise ctx.error("sensor_noise" if noise is not None else "control_delay",
-                        "needs sample-and-hold control: set control_period [s] (e.g. the step dt)")
+    plant = ctx.choice(data.get("plant", "pinocchio"), "plant", PLANT_ENGINES)
+    cutoff = ctx.number(data.get("acceleration_cutoff", 20.0), "acceleration_cutoff", positive=True)
+    needing = [k for k, used in (("sensor_noise", noise is not None), ("control_delay", delay > 0),
+                                 ("plant", plant == "mujoco"), ("leader_acceleration", acceleration == "estimated"),
+                                 ("shaping", any("shaping" in r.raw for r in robots))) if used]
+    if needing and period is None:
+        raise ctx.error(needing[0], "needs sample-and-hold control: set control_period [s] (e.g. the step dt)")
     viewer = ctx.table(data.get("viewer", {}), "viewer")
     ctx.check_keys(viewer, {"side_by_side"}, "viewer")
     if "side_by_side" in viewer:
@@ -330,4 +345,6 @@ def parse_spec(data: dict[str, Any], path: Path | str) -> ScenarioSpec:
         control_delay=delay,
         robots=robots,
         viewer=viewer,
+        plant=plant,
+        acceleration_cutoff=cutoff,
     )

@@ -30,6 +30,7 @@ from .result import RobotLog
 
 CYCLE_TOLERANCE = 1e-10  # [m/s^2] agreement of guessed and actual task accelerations in a cycle
 CYCLE_ITERATIONS = 50
+DIVERGED = 1e12  # [rad, rad/s] a state entry this large means divergence (as in the kernel)
 MODE_CONTINUOUS, MODE_CONTROL, MODE_HOLD = 0, 1, 2
 
 
@@ -41,6 +42,12 @@ class TeamEngine:
         rows: Rows of the logs.
         dt: [s] The integration step.
         integrator: An `Integrator` or its name ("rk4", "heun", "euler").
+        control_period: [s] The sample-and-hold period (None: continuous control); needed by
+            sensor noise, control delay, command shaping and estimated accelerations.
+        sensor_noise: {"q": std [rad], "qd": std [rad/s], "seed": int}: Gaussian noise on the states
+            the controllers read at control instants (the plants and the logs keep the true state).
+        control_delay: The torque computed at a control instant is applied `control_delay` periods
+            later (the first command is applied until then).
 
     Attributes:
         x: The state [q_1, qd_1, ..., q_K, qd_K, W_1..W_K, D_1..D_K].
@@ -48,10 +55,20 @@ class TeamEngine:
         plants: The plant of every member.
     """
 
-    def __init__(self, team: Any, rows: int, dt: float, integrator: "str | Integrator" = "rk4") -> None:
+    def __init__(self, team: Any, rows: int, dt: float, integrator: "str | Integrator" = "rk4", *,
+                 control_period: float | None = None, sensor_noise: dict[str, float] | None = None,
+                 control_delay: int = 0) -> None:
         self.team = team
         self.integrator = make_integrator(integrator)
+        self.control_period = control_period
         members = team.members
+        needs_period = [label for label, used in (
+            ("sensor_noise", sensor_noise is not None), ("control_delay", control_delay > 0),
+            ("leader_acceleration = 'estimated'", team.leader_acceleration == "estimated"),
+            ("command shaping", any(m.controller.shaping is not None for m in members))) if used]
+        if needs_period and control_period is None:
+            raise ConfigurationError(f"{', '.join(needs_period)} needs sample-and-hold control: give a control period "
+                                     "(e.g. control_period = dt)", key="control_period", value=needs_period[0])
         self.plants = [m.plant if m.plant is not None else PinocchioPlant.from_robot(m.robot) for m in members]
         for member, plant in zip(members, self.plants):
             if not isinstance(plant, PinocchioPlant):
@@ -70,6 +87,20 @@ class TeamEngine:
         self.k = np.zeros((self.integrator.stages, self.size))
         self.logs = [self._allocate_log(m, rows) for m in members]
         self.references = [np.zeros((3, m.robot.task_dim)) for m in members]
+        self.held_cmd = [np.zeros(m.robot.dof) for m in members]
+        self.held_applied = [np.zeros(m.robot.dof) for m in members]
+        self.task_velocity = [np.zeros(m.robot.task_dim) for m in members]
+        self.estimate = [np.zeros(m.robot.task_dim) for m in members]
+        self.shapers = [m.controller.shaping for m in members]
+        self._estimators = self._make_estimators()
+        self._noise = None
+        if sensor_noise is not None:
+            self._noise = (np.random.default_rng(int(sensor_noise.get("seed", 0))), float(sensor_noise.get("q", 0.0)),
+                           float(sensor_noise.get("qd", 0.0)))
+        self._delay: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in members]
+        self.control_delay = int(control_delay)
+        self._special = (self._noise is not None or self.control_delay > 0
+                         or any(s is not None for s in self.shapers))
         self.weights = {f.name: np.zeros((3, len(team.neighbours[f.name]))) for f in team.followers}
         self._views = [(self.xs[o : o + m.robot.dof], self.xs[o + m.robot.dof : o + 2 * m.robot.dof])
                        for m, o in zip(members, offsets)]
@@ -90,9 +121,26 @@ class TeamEngine:
                                 (pin.computeCoriolisMatrix, (model, data, q, qd))]
         self._aba = [[(pin.aba, (self.plants[k].model, self.plants[k].data, *self._views[k], self.plants[k].tau))
                       for k in b.members] for b in team.blocks]
-        self._all_aba = [call for calls in self._aba for call in calls]
-        self._blocks = [(b, calls, block.cyclic) for b, (calls, block) in enumerate(zip(self._aba, team.blocks))]
+        coupled = team.leader_acceleration == "model"
+        self._blocks = [(b, calls, block.cyclic and coupled, [k for k in block.members if self._estimators[k] is not None])
+                        for b, (calls, block) in enumerate(zip(self._aba, team.blocks))]
         self._warned_cycle = False
+
+    def _make_estimators(self) -> list[Any]:
+        """A task-acceleration estimator for every member some follower reads with
+        leader_acceleration = "estimated": filtered differences of its task velocity J qd."""
+        team = self.team
+        estimators: list[Any] = [None] * len(team.members)
+        if team.leader_acceleration != "estimated":
+            return estimators
+        from ..control.estimation import DerivativeEstimator
+
+        read = {n for f in team.followers for n in team.neighbours[f.name]}
+        for k, member in enumerate(team.members):
+            if member.name in read:
+                estimators[k] = DerivativeEstimator(member.robot.task_dim, float(self.control_period),
+                                                    team.acceleration_cutoff)
+        return estimators
 
     # ------------------------------------------------------------ set-up
     def _allocate_log(self, member: Any, rows: int) -> RobotLog:
@@ -130,7 +178,9 @@ class TeamEngine:
         log = self.logs[k]
         return {
             "law": member.controller.law.law, "offset": self.offsets[k],
-            "acceleration": 0 if team.leader_acceleration == "model" else 1,
+            "acceleration": {"model": 0, "omit": 1, "estimated": 2}[team.leader_acceleration],
+            "held_cmd": self.held_cmd[k], "held_applied": self.held_applied[k],
+            "task_velocity": self.task_velocity[k], "estimate": self.estimate[k],
             "tau_plant": plant.tau, "ddq": plant.ddq, "viscous": plant.viscous, "coulomb": plant.coulomb,
             "ref": ref, "harmonic": harmonic, "neighbours": neighbours, "weights": weights,
             "logs": tuple(getattr(log, name) for name in LOG_NAMES),
@@ -163,7 +213,7 @@ class TeamEngine:
             call(*args)
         for hook in self.hooks:
             hook(t)
-        for b, abas, cyclic in self._blocks:
+        for b, abas, cyclic, estimated in self._blocks:
             status = st.laws(b, mode)
             if status:
                 self._status(b, t)
@@ -171,16 +221,40 @@ class TeamEngine:
                 call(*args)
             if cyclic:
                 self._iterate_cycle(b, abas, mode, t)
+            if estimated and mode == MODE_CONTROL:
+                for k in estimated:
+                    self._estimators[k].update(self.task_velocity[k], out=self.estimate[k])
         st.derivative(stage)
 
-    def hold(self, stage: int, t: float) -> None:
-        """A stage between control instants: the held torques, no controller evaluation."""
-        st = self.stepper
-        st.stage(stage, t)
-        st.held()
-        for call, args in self._all_aba:
-            call(*args)
-        st.derivative(stage)
+    def control_instant(self, t: float) -> None:
+        """Stage 0 at a control instant of sample-and-hold control: the controllers read the
+        (noisy) state, their commands are shaped and delayed, then the plants get the held torques
+        at the true state (which is what is logged)."""
+        if not self._special:
+            self.evaluate(0, t, MODE_CONTROL)
+            return
+        if self._noise is not None:
+            rng, sigma_q, sigma_qd = self._noise
+            true = self.x.copy()
+            for member, offset in zip(self.team.members, self.offsets):
+                n = member.robot.dof
+                self.x[offset : offset + n] += sigma_q * rng.standard_normal(n)
+                self.x[offset + n : offset + 2 * n] += sigma_qd * rng.standard_normal(n)
+            try:
+                self.evaluate(0, t, MODE_CONTROL)
+            finally:
+                self.x[:] = true
+        else:
+            self.evaluate(0, t, MODE_CONTROL)
+        for k, shaper in enumerate(self.shapers):
+            if shaper is not None:
+                shaper.apply(self.held_cmd[k], float(self.control_period), out=self.held_applied[k])
+            if self.control_delay:
+                queue = self._delay[k]
+                queue.append((self.held_cmd[k].copy(), self.held_applied[k].copy()))
+                cmd, applied = queue.pop(0) if len(queue) > self.control_delay else queue[0]
+                self.held_cmd[k][:], self.held_applied[k][:] = cmd, applied
+        self.evaluate(0, t, MODE_HOLD)
 
     def _iterate_cycle(self, b: int, abas: list, mode: int, t: float) -> None:
         st = self.stepper
@@ -209,20 +283,31 @@ class TeamEngine:
                 try:
                     ctrl.handle_status(status, q, qd, self.references[k], t)
                 except StateError as exc:
-                    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-                        raise DivergenceError(str(exc), robot=member.name) from exc
+                    state = np.concatenate([q, qd])
+                    if not np.all(np.isfinite(state)) or np.abs(state).max() > 1e6:
+                        raise DivergenceError(
+                            f"the closed loop diverged by t = {t:.6g} s: robot '{member.name}' reached "
+                            f"|q, qd| = {np.abs(state).max():.3g}; reduce the step dt or the gains",
+                            robot=member.name) from exc
                     raise
 
     def advance(self, t_next: float, dt: float) -> None:
         """x <- x(t + dt); raises `DivergenceError` naming the robots whose state diverged."""
         if self.stepper.advance():
             return
-        bad = [m.name for m, o in zip(self.team.members, self.offsets)
-               if not np.all(np.isfinite(self.x[o : o + 2 * m.robot.dof]))]
+        K = len(self.team.members)
+
+        def diverged(values: np.ndarray) -> bool:
+            return bool(not np.all(np.isfinite(values)) or np.abs(values).max() >= DIVERGED)
+
+        bad = [m.name for k, (m, o) in enumerate(zip(self.team.members, self.offsets))
+               if diverged(self.x[o : o + 2 * m.robot.dof])
+               or diverged(self.x[[self.storage_offset + k, self.storage_offset + K + k]])]
         raise DivergenceError(
             f"the closed loop diverged at t = {t_next:.6g} s: the state of robot '{bad[0]}'"
-            f"{' (and ' + ', '.join(repr(b) for b in bad[1:]) + ')' if len(bad) > 1 else ''} became non-finite; "
-            f"reduce the step dt (now {dt:g} s) or the gains", robot=bad[0] if bad else None, value=dt)
+            f"{' (and ' + ', '.join(repr(b) for b in bad[1:]) + ')' if len(bad) > 1 else ''} became non-finite or "
+            f"absurdly large; reduce the step dt (now {dt:g} s) or the gains (the controllers' DiscreteTimeWarning "
+            "says which)", robot=bad[0] if bad else None, value=dt)
 
     def log(self, row: int, held: bool) -> None:
         """Write the last stage-0 evaluation into log row `row`."""
@@ -234,10 +319,20 @@ class TeamEngine:
         saved = self.x.copy()
         self.set_state(states)
         try:
-            self.evaluate(0, float(t), MODE_CONTINUOUS)
+            if self.control_period is None:
+                self.evaluate(0, float(t), MODE_CONTINUOUS)
+            else:
+                self.control_instant(float(t))
         finally:
             self.x[:] = saved
         return [np.array(p.ddq) for p in self.plants]
+
+    def applied_torques(self) -> list[np.ndarray]:
+        """The torques [N m] the plants received at the last evaluation (shaped and held under
+        sample-and-hold control)."""
+        if self.control_period is None:
+            return [m.controller.step.tau_applied.copy() for m in self.team.members]
+        return [h.copy() for h in self.held_applied]
 
     def references_copy(self) -> list[np.ndarray]:
         """Each member's (X_ref, Xd_ref, Xdd_ref) of the last evaluation."""

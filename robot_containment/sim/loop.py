@@ -26,7 +26,7 @@ import numpy as np
 
 from ..analysis.storage import accuracy
 from ..errors import AccuracyWarning, ConfigurationError
-from .engine import MODE_CONTINUOUS, MODE_CONTROL, MODE_HOLD, TeamEngine
+from .engine import MODE_CONTINUOUS, MODE_HOLD, TeamEngine
 from .integrators import Integrator, make_integrator
 from .result import Result, RobotLog
 
@@ -70,6 +70,9 @@ def simulate(
     control_period: float | None = None,
     *,
     log_every: int = 1,
+    sensor_noise: dict[str, float] | None = None,
+    control_delay: int = 0,
+    plant: str = "pinocchio",
     progress: Callable[[int, int], None] | None = None,
     on_step: Callable[[int, float, Result], None] | None = None,
     callback_every: int = 1,
@@ -85,6 +88,13 @@ def simulate(
         control_period: [s] Sample-and-hold control at this period (a multiple of dt); None for
             continuous-time control.
         log_every: Log every N-th step (and the last one).
+        sensor_noise: {"q": std [rad], "qd": std [rad/s], "seed": int}: noise on the states the
+            controllers read at control instants (needs `control_period`).
+        control_delay: Control periods between computing a torque and applying it (needs
+            `control_period`).
+        plant: "pinocchio" (the members' plants, Pinocchio ABA, integrated by `integrator`) or
+            "mujoco" (each robot simulated by MuJoCo from its URDF, RK4 at dt, with its joint
+            limits; needs `control_period`; see `sim/stepping.py`).
         progress: Called as progress(k, N) about every 1 % of the steps.
         on_step: Called as on_step(k, t_k, result) at logged steps (a multiple of `callback_every`);
             result.robots hold the rows logged so far (row = k // log_every).
@@ -124,8 +134,21 @@ def simulate(
             f"the log of {rows} steps needs {needed / 2**30:.1f} GiB, more than half the {available / 2**30:.1f} GiB "
             f"available; log fewer steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} "
             "or more), a larger dt or a shorter duration", key="log_every", value=needed)
+    if plant not in ("pinocchio", "mujoco"):
+        raise ConfigurationError(f"plant = {plant!r}; use 'pinocchio' or 'mujoco'", key="plant", value=plant)
+    if plant == "mujoco":
+        if ratio is None:
+            raise ConfigurationError("the MuJoCo plant needs sample-and-hold control: give a control period (e.g. dt)",
+                                     key="control_period")
+        from .stepping import mujoco_plants, simulate_stepping
+
+        result = simulate_stepping(team, mujoco_plants(team, dt), steps, dt, ratio, logged, sensor_noise=sensor_noise,
+                                   control_delay=control_delay, progress=progress, on_step=on_step,
+                                   callback_every=callback_every)
+        return result
     method = make_integrator(integrator)
-    engine = TeamEngine(team, rows, dt, method)
+    engine = TeamEngine(team, rows, dt, method, control_period=control_period, sensor_noise=sensor_noise,
+                        control_delay=control_delay)
     engine.initial_state()
     result = Result(t=np.array(logged, dtype=float) * dt, robots=engine.logs, dt=dt, integrator=method.name,
                     control_period=control_period, log_every=log_every, order=method.order,
@@ -140,12 +163,13 @@ def simulate(
     evaluate, advance = engine.evaluate, engine.advance
     for k in range(steps + 1):
         t = k * dt
+        held = ratio is not None
         if ratio is None:
-            mode, held = MODE_CONTINUOUS, False
+            evaluate(0, t, MODE_CONTINUOUS)
+        elif k % ratio == 0:
+            engine.control_instant(t)
         else:
-            mode = MODE_CONTROL if k % ratio == 0 else MODE_HOLD
-            held = True
-        evaluate(0, t, mode)
+            evaluate(0, t, MODE_HOLD)
         if k == next_log:
             engine.log(row, held)
             for name, w in weights.items():

@@ -55,6 +55,7 @@ class Result:
     neighbours: dict[str, tuple[str, ...]] = field(default_factory=dict)  # follower -> neighbour names
     log_every: int = 1
     order: int = 1  # the integrator's order of accuracy
+    balance_exact: bool = True  # False when the plants integrate themselves (the balance is an estimate)
 
     @property
     def V(self) -> np.ndarray:

@@ -38,8 +38,8 @@ from ..control.references import Reference
 from ..errors import ConfigurationError, GraphError
 from .weights import ConstantWeights, Weights
 
-LeaderAcceleration = Literal["model", "omit"]
-ACCELERATIONS = ("model", "omit")
+LeaderAcceleration = Literal["model", "omit", "estimated"]
+ACCELERATIONS = ("model", "omit", "estimated")
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -154,8 +154,14 @@ class Team:
         followers: The followers.
         follower: One follower (the paper's form); same as followers=[follower].
         leader_acceleration: How Xdd of a neighbour is formed: "model" (J qdd + Jdot qd with qdd
-            from the plant, exact) or "omit" (Jdot qd; no acceleration measurement needed, the
-            followers' errors then do not vanish while their neighbours accelerate).
+            from the plant, exact), "omit" (Jdot qd; no acceleration measurement needed, the
+            followers' errors then do not vanish while their neighbours accelerate), or
+            "estimated" (filtered differences of the neighbour's measured task velocity J qd at
+            the control instants, first-order low-pass at `acceleration_cutoff`; sample-and-hold
+            control only).
+        acceleration_cutoff: [Hz] The cutoff of the "estimated" accelerations.
+        control_period: [s] The control period of `commands`/`compute_torques` in a user loop
+            (needed by "estimated" accelerations there).
 
     Raises:
         ConfigurationError: Duplicate or unsafe names, a Robot, Controller or plant shared by two
@@ -167,6 +173,8 @@ class Team:
     followers: list[Follower] = field(default_factory=list)
     follower: Follower | None = None  # after construction: the only follower, or None when there are several
     leader_acceleration: str = "model"
+    acceleration_cutoff: float = 20.0  # [Hz]
+    control_period: float | None = None  # [s]
 
     def __post_init__(self) -> None:
         if not self.leaders:
@@ -195,6 +203,10 @@ class Team:
         if self.leader_acceleration not in ACCELERATIONS:
             raise ConfigurationError(f"leader_acceleration = {self.leader_acceleration!r}; use one of {ACCELERATIONS}",
                                      key="leader_acceleration", value=self.leader_acceleration)
+        cutoff = self.acceleration_cutoff
+        if isinstance(cutoff, bool) or not isinstance(cutoff, (int, float)) or not (0 < cutoff < float("inf")):
+            raise ConfigurationError(f"acceleration_cutoff = {cutoff!r} must be a positive frequency [Hz]",
+                                     key="acceleration_cutoff", value=cutoff)
         self._check_not_shared()
         dims = {m.name: m.robot.task_dim for m in self.members}
         if self.followers and len(set(dims.values())) != 1:
@@ -337,8 +349,9 @@ class Team:
         """The applied torques [N m] of every member at time t for the states [(q, qd), ...] (for
         a real-time loop; "model" accelerations of the neighbours come from the plants, by default
         the controllers' own models)."""
-        self._evaluation().commands(t, states)
-        return [m.controller.step.tau_applied.copy() for m in self.members]
+        evaluation = self._evaluation()
+        evaluation.commands(t, states)
+        return evaluation.applied_torques()
 
     def references(self) -> list[np.ndarray]:
         """Each member's (X_ref, Xd_ref, Xdd_ref) of the last `commands` call."""
@@ -349,7 +362,8 @@ class Team:
         if evaluation is None:
             from ..sim.engine import TeamEngine
 
-            evaluation = TeamEngine(self, rows=1, dt=1.0)
+            period = self.control_period if self.control_period is not None else 1e-3
+            evaluation = TeamEngine(self, rows=1, dt=period, control_period=self.control_period)
             self._evaluation_engine = evaluation
         return evaluation
 

@@ -26,6 +26,7 @@
 #include <string.h>
 
 #define MAX_FRAMES 16
+#define MAX_TASK 16 /* task rows of one robot */
 #define MAX_HELD 64
 
 /* ------------------------------------------------------------------ buffers */
@@ -446,8 +447,8 @@ static int Law_init(Law *self, PyObject *args, PyObject *kwds)
         return -1;
     if (get_int(spec, "dof", &n) < 0 || get_int(spec, "task_dim", &m) < 0)
         return -1;
-    if (n < 1 || m < 1 || m > n) {
-        PyErr_SetString(PyExc_ValueError, "kernel: need 1 <= task_dim <= dof");
+    if (n < 1 || m < 1 || m > n || m > MAX_TASK) {
+        PyErr_SetString(PyExc_ValueError, "kernel: need 1 <= task_dim <= dof and task_dim <= 16");
         return -1;
     }
     self->n = (int)n;
@@ -941,8 +942,9 @@ typedef struct {
     int neighbours;                   /* followers: count of neighbours (0: a leader) */
     int nb[MAX_NEIGHBOURS];           /* neighbour member indices */
     Buffer weights;                   /* (3, neighbours): a, a_dot, a_ddot */
-    int acceleration;                 /* 0: model (J qdd), 1: omit */
-    double *held_cmd, *held_applied;  /* sample-and-hold torques (n each) */
+    int acceleration;                 /* 0: model (J qdd), 1: omit, 2: estimated (neighbours' `estimate`) */
+    Buffer held_cmd, held_applied;    /* sample-and-hold torques (n each), shared with Python */
+    Buffer task_velocity, estimate;   /* this member's J qd (written by laws) and estimated task acceleration (m) */
     Buffer logs[N_LOGS];
     int log_width[N_LOGS];
     double *guess;                    /* cycles: the guessed task acceleration (m) */
@@ -950,6 +952,7 @@ typedef struct {
 } Member;
 
 #define MAX_STAGES 8
+#define DIVERGED 1e12 /* a state entry this large [rad, rad/s, J] means the integration diverged */
 
 typedef struct {
     PyObject_HEAD
@@ -977,11 +980,13 @@ static void member_release(Member *mb)
     release(&mb->weights);
     for (int k = 0; k < N_LOGS; k++)
         release(&mb->logs[k]);
-    PyMem_Free(mb->held_cmd);
-    PyMem_Free(mb->held_applied);
+    release(&mb->held_cmd);
+    release(&mb->held_applied);
+    release(&mb->task_velocity);
+    release(&mb->estimate);
     PyMem_Free(mb->guess);
     PyMem_Free(mb->xdd);
-    mb->held_cmd = mb->held_applied = mb->guess = mb->xdd = NULL;
+    mb->guess = mb->xdd = NULL;
 }
 
 static void Stepper_dealloc(Stepper *self)
@@ -1061,11 +1066,14 @@ static int member_init(Stepper *self, Member *mb, PyObject *spec, int rows)
         if (acquire(PyTuple_GET_ITEM(logs, k), (Py_ssize_t)rows * width, 'C', 1, &mb->logs[k], LOG_NAMES[k]) < 0)
             return -1;
     }
-    mb->held_cmd = PyMem_Calloc(n, sizeof(double));
-    mb->held_applied = PyMem_Calloc(n, sizeof(double));
+    if (acquire(item(spec, "held_cmd"), n, 'C', 1, &mb->held_cmd, "held_cmd") < 0 ||
+        acquire(item(spec, "held_applied"), n, 'C', 1, &mb->held_applied, "held_applied") < 0 ||
+        acquire(item(spec, "task_velocity"), m, 'C', 1, &mb->task_velocity, "task_velocity") < 0 ||
+        acquire(item(spec, "estimate"), m, 'C', 0, &mb->estimate, "estimate") < 0)
+        return -1;
     mb->guess = PyMem_Calloc(m, sizeof(double));
     mb->xdd = PyMem_Calloc(m, sizeof(double));
-    if (!mb->held_cmd || !mb->held_applied || !mb->guess || !mb->xdd) {
+    if (!mb->guess || !mb->xdd) {
         PyErr_NoMemory();
         return -1;
     }
@@ -1282,7 +1290,7 @@ static void follower_reference(Stepper *self, Member *f, int b)
     const int m = f->m, cyclic = self->block_cyclic[b];
     const double *xs = PTR(self->xs), *w = PTR(f->weights);
     double *ref = PTR(f->ref);
-    double xd[16], xdd[16];
+    double xd[MAX_TASK], xdd[MAX_TASK];
     for (int i = 0; i < 3 * m; i++)
         ref[i] = 0.0;
     for (int j = 0; j < f->neighbours; j++) {
@@ -1293,7 +1301,7 @@ static void follower_reference(Stepper *self, Member *f, int b)
         const int model = f->acceleration == 0;
         const int guessed = model && cyclic && in_block(self, b, f->nb[j]);
         member_task_motion(nb, qd, (model && !guessed) ? PTR(nb->ddq) : NULL, xd, xdd);
-        const double *acc = guessed ? nb->guess : xdd;
+        const double *acc = guessed ? nb->guess : (f->acceleration == 2 ? PTR(nb->estimate) : xdd);
         for (int i = 0; i < m; i++) {
             ref[i] += a * X[i];
             ref[m + i] += ad * X[i] + a * xd[i];
@@ -1338,17 +1346,19 @@ static PyObject *Stepper_laws(Stepper *self, PyObject *const *args, Py_ssize_t n
         if (mb->neighbours)
             follower_reference(self, mb, (int)b);
         const double *q = xs + mb->offset, *qd = q + mb->n;
-        const int s = law_eval(mb->law, q, qd, PTR(mb->ref), self->stage == 0, mode == 2 ? mb->held_applied : NULL);
+        const int s = law_eval(mb->law, q, qd, PTR(mb->ref), self->stage == 0, mode == 2 ? PTR(mb->held_applied) : NULL);
         if (s < 0)
             return NULL;
         status |= s;
         Outputs o;
         output_views(mb->law, &o);
         if (mode == 1) {
-            memcpy(mb->held_cmd, o.tau, sizeof(double) * mb->n);
-            memcpy(mb->held_applied, o.applied, sizeof(double) * mb->n);
+            memcpy(PTR(mb->held_cmd), o.tau, sizeof(double) * mb->n);
+            memcpy(PTR(mb->held_applied), o.applied, sizeof(double) * mb->n);
         }
-        plant_torque(self, mb, mode == 2 ? mb->held_applied : o.applied, qd);
+        double scratch[MAX_TASK];
+        member_task_motion(mb, qd, NULL, PTR(mb->task_velocity), scratch);
+        plant_torque(self, mb, mode == 2 ? PTR(mb->held_applied) : o.applied, qd);
     }
     return PyLong_FromLong(status);
 }
@@ -1368,7 +1378,7 @@ static PyObject *Stepper_cycle(Stepper *self, PyObject *arg)
     }
     const int start = self->block_start[b], size = self->block_start[b + 1] - start;
     const double *xs = PTR(self->xs);
-    double residual = 0.0, xd[16];
+    double residual = 0.0, xd[MAX_TASK];
     int m = self->mem[self->block_members[start]].m;
     double *Amat = self->scratch, *R = self->scratch + MAX_MEMBERS * MAX_MEMBERS, *Y = R + MAX_MEMBERS * m;
     for (int i = 0; i < size; i++) {
@@ -1434,17 +1444,6 @@ static PyObject *Stepper_cycle(Stepper *self, PyObject *arg)
     return PyFloat_FromDouble(residual);
 }
 
-/* held() : between control instants, the held torques (plus friction at the stage velocity) to every plant. */
-static PyObject *Stepper_held(Stepper *self, PyObject *Py_UNUSED(ignored))
-{
-    const double *xs = PTR(self->xs);
-    for (int j = 0; j < self->K; j++) {
-        Member *mb = &self->mem[j];
-        plant_torque(self, mb, mb->held_applied, xs + mb->offset + mb->n);
-    }
-    Py_RETURN_NONE;
-}
-
 /* derivative(s): k_s = [qd, qdd (the plants' aba outputs), dW/dt, dissipation] at the stage state. */
 static PyObject *Stepper_derivative(Stepper *self, PyObject *arg)
 {
@@ -1470,7 +1469,7 @@ static PyObject *Stepper_derivative(Stepper *self, PyObject *arg)
     Py_RETURN_NONE;
 }
 
-/* advance() -> 1 if the new state is finite, else 0: x <- x + dt sum_s b_s k_s, or the
+/* advance() -> 1 if the new state is finite (and below DIVERGED), else 0: x <- x + dt sum_s b_s k_s, or the
    semi-implicit Euler step (qd += dt qdd, then q += dt qd_new; quadratures explicit). */
 static PyObject *Stepper_advance(Stepper *self, PyObject *Py_UNUSED(ignored))
 {
@@ -1491,7 +1490,7 @@ static PyObject *Stepper_advance(Stepper *self, PyObject *Py_UNUSED(ignored))
         }
     }
     for (int i = 0; i < self->S; i++)
-        finite &= isfinite(x[i]) != 0;
+        finite &= isfinite(x[i]) && fabs(x[i]) < DIVERGED;
     return PyLong_FromLong(finite);
 }
 
@@ -1518,7 +1517,7 @@ static PyObject *Stepper_log(Stepper *self, PyObject *const *args, Py_ssize_t na
         output_views(mb->law, &o);
         const int n = mb->n, m = mb->m;
         const double *sources[N_LOGS] = {
-            x + mb->offset, x + mb->offset + n, o.X, PTR(mb->ref), o.e, o.edot, held ? mb->held_cmd : o.tau,
+            x + mb->offset, x + mb->offset + n, o.X, PTR(mb->ref), o.e, o.edot, held ? PTR(mb->held_cmd) : o.tau,
             o.applied, o.scalars + SC_KINETIC, o.scalars + SC_POTENTIAL, x + self->storage_offset + j,
             x + self->storage_offset + self->K + j, o.scalars + SC_UPSILON, o.scalars + SC_MANIP,
             o.scalars + SC_DAMPING, o.active, o.scalars + SC_JUMP, o.scalars + SC_STATUS};
@@ -1535,7 +1534,6 @@ static PyMethodDef Stepper_methods[] = {
     {"stage", (PyCFunction)(void (*)(void))Stepper_stage, METH_FASTCALL, "stage(s, t)"},
     {"laws", (PyCFunction)(void (*)(void))Stepper_laws, METH_FASTCALL, "laws(block, mode) -> status"},
     {"cycle", (PyCFunction)Stepper_cycle, METH_O, "cycle(block) -> residual"},
-    {"held", (PyCFunction)Stepper_held, METH_NOARGS, "held torques to the plants"},
     {"derivative", (PyCFunction)Stepper_derivative, METH_O, "derivative(s)"},
     {"advance", (PyCFunction)Stepper_advance, METH_NOARGS, "advance() -> finite"},
     {"log", (PyCFunction)(void (*)(void))Stepper_log, METH_FASTCALL, "log(row, held)"},

@@ -1,0 +1,98 @@
+"""The closed loop with plants that integrate themselves (MuJoCo): sample-and-hold control.
+
+At every step t_k = k dt the plants' states are read into the team's state; at control instants
+the controllers compute their torques (the followers' "model" accelerations of their
+neighbours come from the controllers' own Pinocchio models, as on hardware), which are held
+until the next instant; each plant then advances one step dt with its own integrator, contacts
+and joint limits. The storage integrals W and D are accumulated by the rectangle rule from the
+controllers' rates at the steps, so the balance of (15) is only an O(dt) estimate here (it is
+reported, not used to flag the run).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigurationError
+from .engine import MODE_HOLD, TeamEngine
+from .result import Result
+
+
+def mujoco_plants(team: Any, dt: float) -> list[Any]:
+    """A `MujocoPlant` for every member, built from the robot's own source (file, text or
+    example_robot_data name), joints and base placement, at timestep dt with MuJoCo's RK4.
+
+    Raises:
+        ConfigurationError: A robot was not loaded from a URDF (no source), or has a perturbed plant.
+    """
+    from .mujoco_plant import MujocoPlant
+
+    plants = []
+    for member in team.members:
+        robot = member.robot
+        if robot.source is None:
+            raise ConfigurationError(f"robot '{member.name}': a MuJoCo plant is built from the robot's URDF, and this "
+                                     "robot was built from a pinocchio.Model; load it with Robot.load(...)",
+                                     robot=member.name, key="plant")
+        if member.plant is not None:
+            raise ConfigurationError(f"robot '{member.name}': plant perturbations ([plant] tables) apply to the "
+                                     "Pinocchio plant only; remove them to simulate in MuJoCo", robot=member.name,
+                                     key="plant")
+        plants.append(MujocoPlant(robot.source, robot=robot, locked_configuration=robot.locked_configuration,
+                                  timestep=dt, integrator="rk4"))
+    return plants
+
+
+def simulate_stepping(team: Any, plants: Sequence[Any], steps: int, dt: float, ratio: int, logged: list[int],
+                      *, sensor_noise: dict[str, float] | None = None, control_delay: int = 0,
+                      progress: Callable[[int, int], None] | None = None,
+                      on_step: Callable[[int, float, Result], None] | None = None, callback_every: int = 1,
+                      label: str = "mujoco") -> Result:
+    """The loop of the module docstring over `steps` steps (see `sim.loop.simulate`)."""
+    rows = len(logged)
+    engine = TeamEngine(team, rows, dt, "euler", control_period=ratio * dt, sensor_noise=sensor_noise,
+                        control_delay=control_delay)
+    engine.initial_state()
+    for plant, member in zip(plants, team.members):
+        plant.reset(member.q0, member.qd0)
+    result = Result(t=np.array(logged, dtype=float) * dt, robots=engine.logs, dt=dt, integrator=label,
+                    control_period=ratio * dt, log_every=max(1, logged[1] - logged[0]) if rows > 1 else 1, order=1,
+                    neighbours={f: tuple(n) for f, n in team.neighbours.items()}, balance_exact=False)
+    weights = {f.name: np.zeros((rows, len(team.neighbours[f.name]))) for f in team.followers}
+    result.weights = weights
+    report_every = max(1, steps // 100)
+    row, next_log = 0, 0
+    offsets = engine.offsets
+    start = time.perf_counter()
+    for k in range(steps + 1):
+        t = k * dt
+        for plant, member, offset in zip(plants, team.members, offsets):
+            n = member.robot.dof
+            engine.x[offset : offset + n] = plant.q
+            engine.x[offset + n : offset + 2 * n] = plant.qd
+        if k % ratio == 0:
+            engine.control_instant(t)
+        else:
+            engine.evaluate(0, t, MODE_HOLD)
+        if k == next_log:
+            engine.log(row, True)
+            for name, w in weights.items():
+                w[row] = engine.weights[name][0]
+            if on_step is not None and k % callback_every == 0:
+                on_step(k, t, result)
+            row += 1
+            next_log = logged[row] if row < rows else -1
+        if progress is not None and (k % report_every == 0 or k == steps):
+            progress(k, steps)
+        if k == steps:
+            break
+        for plant, torque in zip(plants, engine.held_applied):
+            plant.set_torque(torque)
+            plant.step(1)
+        engine.advance(t + dt, dt)  # the storage integrals (the states are read from the plants)
+    result.wall_time_s = time.perf_counter() - start
+    return result
