@@ -67,7 +67,7 @@ def test_paper_experiment_follower_saturates_first_then_not_and_keeps_limits(pap
 def test_run_writes_complete_outputs(tmp_path):
     out = tmp_path / "short"
     assert cli.main(["run", "paper-experiment", "--duration", "0.3", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["figures", "summary.json", "trajectory.npz"]
+    assert sorted(p.name for p in out.iterdir()) == ["figures", "manifest.json", "summary.json", "trajectory.npz"]
     assert sorted(p.name for p in (out / "figures").iterdir()) == [
         "errors.png", "follower_torques.png", "storage_function.png", "task_space.png"]
     for png in (out / "figures").iterdir():
@@ -99,7 +99,7 @@ def test_interrupted_first_run_writes_nothing(tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "simulate", boom)
+    monkeypatch.setattr(cli, "run_scenario", boom)
     assert cli.main(["run", "paper-sim", "--out", str(tmp_path / "x")]) == 130
     assert list(tmp_path.iterdir()) == []
 
