@@ -106,7 +106,7 @@ class Progress:
             if decile <= self.last_decile:
                 return
             self.last_decile = decile
-            self.stream.write(f"{self.label}: {10 * decile:3d} % of {total} steps, {elapsed:.1f} s elapsed"
+            self.stream.write(f"{self.label}: {100 * fraction:3.0f} % of {total} steps, {elapsed:.1f} s elapsed"
                               + ("\n" if done else f", about {left:.0f} s left\n"))
             self.ended = done
         self.stream.flush()
@@ -200,7 +200,11 @@ def available_memory_bytes() -> int | None:
 
 
 def _gb(n: float) -> str:
-    return f"{n / 1e9:.3g} GB" if n >= 1e8 else f"{n / 1e6:.3g} MB"
+    """[bytes] as MB, GB or TB with 3 digits."""
+    for scale, unit in ((1e12, "TB"), (1e9, "GB")):
+        if n >= 0.1 * scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n / 1e6:.3g} MB"
 
 
 def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *, can_decimate: bool,

@@ -1,0 +1,353 @@
+"""The command's messages (issue 9, items 6, 7, 9): one line on stderr, exit 2, no traceback unless --debug.
+
+Also the pieces the command prints: progress (fake clock), grouped warnings, the log-size check
+(against the bytes a real short run allocates), and the wiring of --log-every, --plant, --strict.
+"""
+
+from __future__ import annotations
+
+import inspect
+import io
+import re
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robot_containment import cli, errors
+from robot_containment.errors import (
+    DivergenceError,
+    GravityBoundWarning,
+    RobotContainmentError,
+    ScenarioError,
+    SingularityWarning,
+)
+from robot_containment.scenario.loading import load_scenario
+from robot_containment.scenario.running import run_scenario
+
+SHORT = ["run", "paper-sim", "--duration", "0.05", "--no-plots"]
+
+
+def one_error_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+@pytest.fixture
+def here(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.fixture
+def no_run(monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the simulation started although the input was refused")
+
+    monkeypatch.setattr(cli, "run_scenario", forbidden)
+
+
+# --------------------------------------------------------------------------- options
+BAD_OPTIONS = [
+    ("--dt", "0"), ("--dt", "-0.001"), ("--dt", "nan"), ("--dt", "inf"), ("--dt", "abc"),
+    ("--duration", "0"), ("--duration", "-1"), ("--duration", "inf"),
+    ("--control-period", "0"), ("--control-period", "nan"),
+    ("--viz-fps", "0"), ("--viz-fps", "-5"), ("--html-fps", "0"), ("--html-fps", "nan"),
+    ("--viz-rate", "-1"), ("--viz-rate", "nan"),
+    ("--log-every", "0"), ("--log-every", "-3"), ("--log-every", "1.5"),
+    ("--plant", "bullet"), ("--integrator", "rk45"),
+]
+
+
+@pytest.mark.parametrize(("flag", "value"), BAD_OPTIONS)
+def test_bad_option_values_are_one_line_naming_the_option(here, no_run, capsys, flag, value):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main([*SHORT, f"{flag}={value}"])
+    assert exit_.value.code == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert f"argument {flag}" in line and value in line
+    assert "--help" in line
+    assert list(here.iterdir()) == []
+
+
+def test_option_messages_say_the_fix(capsys):
+    with pytest.raises(SystemExit):
+        cli.main([*SHORT, "--dt", "0"])
+    assert "must be a finite number > 0 [s], got 0; e.g. --dt 0.001" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main([*SHORT, "--unknown"])
+    one_error_line(capsys.readouterr().err)
+
+
+def test_viz_rate_zero_is_allowed(here):
+    args = cli.build_parser().parse_args([*SHORT, "--viz-rate", "0"])
+    assert args.viz_rate == 0.0
+
+
+# --------------------------------------------------------------------------- errors of the package
+ERROR_CLASSES = sorted((c for _, c in inspect.getmembers(errors, inspect.isclass)
+                        if issubclass(c, RobotContainmentError)), key=lambda c: c.__name__)
+
+
+@pytest.mark.parametrize("cls", ERROR_CLASSES, ids=lambda c: c.__name__)
+def test_every_package_error_is_one_line_exit_2_and_debug_shows_the_traceback(here, monkeypatch, capsys, cls):
+    def fail(*args, **kwargs):
+        raise cls("robot 'L1': something is wrong\n  (details on a second line); fix it", robot="L1")
+
+    monkeypatch.setattr(cli, "run_scenario", fail)
+    assert cli.main([*SHORT, "--out", "r"]) == 2
+    captured = capsys.readouterr()
+    line = one_error_line(captured.err)
+    assert line == "error: robot 'L1': something is wrong (details on a second line); fix it"
+    assert cli.main(["--debug", *SHORT, "--out", "r"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().splitlines()[-1] == line
+    assert cli.main([*SHORT, "--out", "r", "--debug"]) == 2  # also after the command
+    assert "Traceback" in capsys.readouterr().err
+    assert list(here.iterdir()) == []  # nothing written
+
+
+def test_an_unexpected_exception_is_one_line_saying_it_is_a_bug(here, monkeypatch, capsys):
+    def bug(*args, **kwargs):
+        raise ValueError("operands could not be broadcast together with shapes (3,) (2,)")
+
+    monkeypatch.setattr(cli, "run_scenario", bug)
+    assert cli.main([*SHORT, "--out", "r"]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith("internal error (a bug in robot-containment") and "ValueError" in line and "--debug" in line
+    assert cli.main(["--debug", *SHORT, "--out", "r"]) == 1
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_missing_and_bad_scenario_files_are_one_line(here, capsys):
+    assert cli.main(["run", "no-such-scenario"]) == 2
+    assert "no-such-scenario" in one_error_line(capsys.readouterr().err)
+    bad = here / "bad.toml"
+    bad.write_text("duration = [\n")
+    assert cli.main(["run", str(bad)]) == 2
+    assert "bad.toml" in one_error_line(capsys.readouterr().err)
+
+
+def test_side_by_side_must_be_a_number_when_drawn(here, no_run, capsys):
+    text = Path(cli.shipped_scenarios()["paper-sim"]).read_text().replace("side_by_side = 0.5", 'side_by_side = "wide"')
+    (here / "wide.toml").write_text(text)
+    assert cli.main(["run", "wide.toml", "--duration", "0.05", "--no-plots", "--out", "r", "--html", "r.html"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert "viewer.side_by_side" in line and "'wide'" in line
+
+
+# --------------------------------------------------------------------------- divergence (items 6, 7)
+def test_a_diverging_run_is_one_line_suggesting_a_smaller_dt(here, capsys):
+    assert cli.main(["run", "paper-sim", "--dt", "0.05", "--no-plots", "--out", "r"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith("error: ") and "dt" in line
+    assert not (here / "r").exists() and list(here.iterdir()) == []
+
+
+def test_a_divergence_error_naming_the_robot_is_printed_as_it_is(here, monkeypatch, capsys):
+    def diverge(*args, **kwargs):
+        raise DivergenceError("robot 'L2' diverged at t = 0.15 s (non-finite state); use a smaller dt, e.g. 0.01",
+                              robot="L2")
+
+    monkeypatch.setattr(cli, "run_scenario", diverge)
+    assert cli.main([*SHORT, "--out", "r"]) == 2
+    assert one_error_line(capsys.readouterr().err) == (
+        "error: robot 'L2' diverged at t = 0.15 s (non-finite state); use a smaller dt, e.g. 0.01")
+
+
+# --------------------------------------------------------------------------- memory (item 9)
+def _log_bytes_of_a_real_run(duration: float) -> int:
+    """Oracle: the bytes of every per-sample array a real short run logs."""
+    outcome = run_scenario(load_scenario("paper-sim"), duration=duration)
+    result = outcome.result
+    total = result.t.nbytes + (0 if result.leader_weights is None else result.leader_weights.nbytes)
+    for log in result.robots:
+        total += sum(v.nbytes for v in vars(log).values() if isinstance(v, np.ndarray) and v.shape[:1] == result.t.shape)
+    return total
+
+
+def test_log_size_matches_what_a_run_allocates():
+    team = load_scenario("paper-sim").build_team()
+    measured = _log_bytes_of_a_real_run(0.02)  # 21 samples
+    assert cli.log_size_bytes(team, 0.02, 1e-3) == measured
+    assert cli.log_size_bytes(team, 20.0, 1e-6) == measured // 21 * 20_000_001
+
+
+def test_a_log_too_large_for_memory_is_refused_up_front(here, no_run, monkeypatch, capsys):
+    monkeypatch.setattr(cli, "available_memory_bytes", lambda: 16 * 10**9)  # a 16 GB machine
+    assert cli.main(["run", "paper-sim", "--dt", "1e-6", "--no-plots", "--out", "r"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    team = load_scenario("paper-sim").build_team()
+    needed = cli.log_size_bytes(team, 20.0, 1e-6)
+    assert f"about {needed / 1e9:.3g} GB" in line and "20,000,001 samples" in line and "16 GB available" in line
+    if cli._supported("log_every"):
+        every = int(re.search(r"--log-every (\d+)", line).group(1))
+        assert cli.log_size_bytes(team, 20.0, 1e-6, every) <= cli.MEMORY_FRACTION * 16e9
+    else:
+        assert "larger --dt" in line
+    assert list(here.iterdir()) == []
+
+
+def test_a_log_larger_than_any_memory_is_refused_without_patching(here, no_run, capsys):
+    assert cli.main(["run", "paper-sim", "--dt", "1e-9", "--no-plots", "--out", "r"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert "20,000,000,001 samples" in line and "TB of memory" in line
+
+
+# --------------------------------------------------------------------------- progress
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_progress_lines_every_ten_percent_after_the_quiet_time():
+    clock, stream = FakeClock(), io.StringIO()
+    progress = cli.Progress("paper-sim", stream, clock=clock, tty=False, quiet_for_s=1.0)
+    for k in range(0, 1001, 10):  # the simulation reports about every 1 %
+        clock.now = k * 0.004  # [s] 4 s in all
+        progress(k, 1000)
+    lines = stream.getvalue().splitlines()
+    assert [int(re.search(r"(\d+) %", line).group(1)) for line in lines] == [25, 30, 40, 50, 60, 70, 80, 90, 100]
+    assert lines[0] == "paper-sim:  25 % of 1000 steps, 1.0 s elapsed, about 3 s left"
+    assert lines[-1] == "paper-sim: 100 % of 1000 steps, 4.0 s elapsed"
+
+
+def test_progress_is_silent_on_short_runs_and_draws_a_bar_on_a_terminal():
+    clock, stream = FakeClock(), io.StringIO()
+    progress = cli.Progress("x", stream, clock=clock, tty=False)
+    for k in range(101):
+        clock.now = k * 0.005  # 0.5 s in all
+        progress(k, 100)
+    assert stream.getvalue() == ""
+    clock, stream = FakeClock(), io.StringIO()
+    bar = cli.Progress("x", stream, clock=clock, tty=True, width=10)
+    for k in range(101):
+        clock.now = k * 0.05  # 5 s
+        bar(k, 100)
+    text = stream.getvalue()
+    assert text.startswith("\rx [") and text.endswith("\n") and text.count("\n") == 1
+    assert "[##########] 100.0 %" in text
+    assert 30 <= text.count("\r") <= 45  # redrawn about every 0.1 s, not at every call
+
+
+def test_an_interrupted_bar_ends_its_line():
+    clock, stream = FakeClock(), io.StringIO()
+    bar = cli.Progress("x", stream, clock=clock, tty=True)
+    clock.now = 2.0
+    bar(50, 100)
+    bar.finish()
+    assert stream.getvalue().endswith("\n")
+
+
+# --------------------------------------------------------------------------- warnings
+def _caught(*pairs):
+    found = []
+    for category, text in pairs:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            warnings.warn(category(text) if issubclass(category, errors.RobotContainmentWarning) else text, category)
+        found += caught
+    return found
+
+
+def test_warnings_are_one_line_each_and_grouped_when_repeated():
+    caught = _caught(
+        (SingularityWarning, "robot 'F': damped near a singularity at t = 0.101 s"),
+        (SingularityWarning, "robot 'F': damped near a singularity at t = 0.102 s"),
+        (SingularityWarning, "robot 'F': damped near a singularity at t = 0.103 s"),
+        (GravityBoundWarning, "robot 'L1': B = 1 N m\nis below gravity"),
+        (GravityBoundWarning, "robot 'L1': B = 1 N m\nis below gravity"),
+        (GravityBoundWarning, "robot 'L2': B = 1 N m is below gravity"),
+        (RuntimeWarning, "overflow encountered in multiply"),
+    )
+    assert cli.group_warnings(caught) == [
+        "warning: robot 'F': damped near a singularity at t = 0.101 s (and 2 more like it)",
+        "warning: robot 'L1': B = 1 N m is below gravity (2 times)",
+        "warning: robot 'L2': B = 1 N m is below gravity",
+        "warning: RuntimeWarning: overflow encountered in multiply",
+    ]
+
+
+def test_run_warnings_are_printed_grouped(here, capsys):
+    assert cli.main(["run", "paper-sim", "--dt", "0.05", "--duration", "0.05", "--no-plots", "--out", "r"]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
+    assert len(lines) == len(set(lines)) >= 1
+
+
+# --------------------------------------------------------------------------- the new keywords of run_scenario
+def _recording_run(seen: dict):
+    def fake(scenario, *, duration=None, dt=None, integrator=None, control_period=None, progress=None, on_step=None,
+             team=None, log_every=1, plant=None, strict=False):
+        seen.update(log_every=log_every, plant=plant, strict=strict)
+        return run_scenario(scenario, duration=duration, dt=dt, integrator=integrator, control_period=control_period,
+                            progress=progress, on_step=on_step, team=team)
+
+    return fake
+
+
+def test_log_every_plant_and_strict_reach_run_scenario(here, monkeypatch):
+    seen: dict = {}
+    monkeypatch.setattr(cli, "run_scenario", _recording_run(seen))
+    assert cli.main([*SHORT, "--out", "r", "--log-every", "5", "--plant", "mujoco", "--strict"]) == 0
+    assert seen == {"log_every": 5, "plant": "mujoco", "strict": True}
+    assert cli.main([*SHORT, "--out", "r"]) == 0
+    assert seen == {"log_every": 1, "plant": None, "strict": False}
+
+
+def test_flags_the_simulation_does_not_take_yet_are_one_line(here, monkeypatch, capsys):
+    def old(scenario, *, duration=None, dt=None, integrator=None, control_period=None, progress=None, on_step=None,
+            team=None):
+        raise AssertionError("must not run")
+
+    monkeypatch.setattr(cli, "run_scenario", old)
+    for flag in (["--log-every", "2"], ["--plant", "mujoco"], ["--strict"]):
+        assert cli.main([*SHORT, "--out", "r", *flag]) == 2
+        assert flag[0] in one_error_line(capsys.readouterr().err)
+
+
+def test_summary_prints_the_accuracy_entries_when_present(capsys, tmp_path):
+    summary = {"wall_time_s": 1.0, "steps": 10, "robots": [],
+               "storage_function": {"V0": 1.0, "V_final": 0.5, "max_increase": 0.0, "balance_residual_max": 2e-3,
+                                    "balance_residual_relative": 2e-3},
+               "accuracy": {"accurate": False, "tolerance": 1e-3, "suggested_dt_s": 0.0002}}
+    cli._print_summary(summary, tmp_path)
+    out = capsys.readouterr().out
+    assert "balance residual max 2.00e-03 (2.00e-03 of V0)" in out
+    assert "accuracy: accurate False, tolerance 0.001, suggested_dt_s 0.0002" in out
+
+
+def test_list_and_help_exit_cleanly(capsys):
+    assert cli.main(["list"]) == 0
+    assert "paper-sim" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["run", "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    for flag in ("--log-every", "--plant", "--strict", "--debug", "--out"):
+        assert flag in out
+
+
+def test_scenario_error_from_the_loader_is_one_line(here, monkeypatch, capsys):
+    def bad(source):
+        raise ScenarioError(f"{source}: leaders[0].q0: expected 3 entries, got 2", path=source, key="leaders[0].q0")
+
+    monkeypatch.setattr(cli, "load_scenario", bad)
+    assert cli.main(["run", "x.toml"]) == 2
+    assert one_error_line(capsys.readouterr().err) == "error: x.toml: leaders[0].q0: expected 3 entries, got 2"
+
+
+def test_the_console_script_prints_no_traceback(tmp_path):
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-m", "robot_containment.cli", "run", "paper-sim", "--dt", "0.05",
+                           "--no-plots", "--out", "r"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    line = one_error_line("\n".join(x for x in done.stderr.splitlines() if not x.startswith("warning: ")))
+    assert line.startswith("error: ") and "dt" in line
