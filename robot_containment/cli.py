@@ -95,8 +95,8 @@ class Progress:
                 return
             filled = int(self.width * fraction)
             bar = "#" * filled + "-" * (self.width - filled)
-            self.stream.write(f"\r{self.label} [{bar}] {100 * fraction:5.1f} %  {elapsed:6.1f} s elapsed, "
-                              f"{left:6.1f} s left")
+            eta = f", {left:6.1f} s left" if math.isfinite(left) else ""
+            self.stream.write(f"\r{self.label} [{bar}] {100 * fraction:5.1f} %  {elapsed:6.1f} s elapsed{eta}")
             self.last_draw, self.drawn = now, True
             if done:
                 self.stream.write("\n")
@@ -107,7 +107,7 @@ class Progress:
                 return
             self.last_decile = decile
             self.stream.write(f"{self.label}: {100 * fraction:3.0f} % of {total} steps, {elapsed:.1f} s elapsed"
-                              + ("\n" if done else f", about {left:.0f} s left\n"))
+                              + (f", about {left:.0f} s left\n" if not done and math.isfinite(left) else "\n"))
             self.ended = done
         self.stream.flush()
 

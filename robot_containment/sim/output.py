@@ -753,6 +753,9 @@ class ResultsFolder:
                 the new results are complete.
         """
         self.published = False
+        changed = self._changed()
+        if changed:
+            return self._keep_elsewhere(writers, metadata, changed)
         created = []
         parent = self.publisher.staging.parent
         while not parent.exists():
@@ -763,6 +766,20 @@ class ResultsFolder:
         except OSError as exc:
             return self._keep_elsewhere(writers, metadata, _describe(exc))
         return WriteOutcome(self.path, recovered=self.recovered)
+
+    def _changed(self) -> str | None:
+        """What makes `path` no longer safe to replace since `prepare_results_folder` (a user's file
+        appeared in it during the run, or it became a file), or None."""
+        target = self.path
+        if not os.path.lexists(target):
+            return None
+        if target.is_symlink() or not target.is_dir():
+            return f"{target} is no longer a folder"
+        foreign = [rel for rel in _foreign(target, self.previous_files)
+                   if not _INNER.fullmatch(rel.rstrip("/").split("/")[0])]
+        if foreign:
+            return f"{target} gained files robot-containment did not write during the run (e.g. {foreign[0]})"
+        return None
 
     def _stage_and_publish(self, writers: Sequence[Writer], metadata: Mapping[str, Any], created: list[Path]) -> None:
         staging = self.publisher.staging

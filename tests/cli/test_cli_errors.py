@@ -347,7 +347,7 @@ def test_the_console_script_prints_no_traceback(tmp_path):
     import subprocess
 
     done = subprocess.run([sys.executable, "-m", "robot_containment.cli", "run", "paper-sim", "--dt", "0.05",
-                           "--no-plots", "--out", "r"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+                           "--no-plots", "--out", "r"], cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 2
     line = one_error_line("\n".join(x for x in done.stderr.splitlines() if not x.startswith("warning: ")))
     assert line.startswith("error: ") and "dt" in line

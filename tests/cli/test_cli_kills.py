@@ -27,7 +27,7 @@ import pytest
 from robot_containment.sim import output
 
 sys.path.insert(0, str(Path(__file__).parent))
-from writer_server import content, file_names  # noqa: E402
+from writer_server import content, file_names
 
 SERVER = Path(__file__).with_name("writer_server.py")
 FILES = 6

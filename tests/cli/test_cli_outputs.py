@@ -194,7 +194,7 @@ def _unprivileged(command: list[str]) -> list[str]:
 
 def _cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run(_unprivileged([sys.executable, "-m", "robot_containment.cli", *args]), cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, check=False)
 
 
 def test_unwritable_places_are_refused_before_the_run(tmp_path):
@@ -397,3 +397,27 @@ def test_accepted_names_make_flat_npz_members(tmp_path, name):
     members = zipfile.ZipFile(tmp_path / "t.npz").namelist()
     assert members == [f"{name}_q.npy"] and "/" not in members[0] and not members[0].startswith(".")
     assert np.load(tmp_path / "t.npz")[f"{name}_q"].shape == (2,)
+
+
+def test_a_file_the_user_puts_into_the_folder_during_the_run_is_not_moved(here, monkeypatch, capsys):
+    assert cli.main([*SHORT, "--out", "r"]) == 0
+    spare = here / "spare-tmp"
+    spare.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(spare))
+    real = cli.run_scenario
+
+    def run_then_user_saves_a_file(*args, **kwargs):
+        outcome = real(*args, **kwargs)
+        (here / "r" / "draft.txt").write_text("written while the run went on")
+        return outcome
+
+    monkeypatch.setattr(cli, "run_scenario", run_then_user_saves_a_file)
+    before = snapshot(here / "r")
+    assert cli.main([*SHORT, "--out", "r"]) == 2
+    line = capsys.readouterr().err.splitlines()[-1]
+    assert "draft.txt" in line and "they are complete in" in line
+    after = snapshot(here / "r")
+    assert {k: v for k, v in after.items() if k != "draft.txt"} == before  # the previous results untouched
+    assert after["draft.txt"][1] == b"written while the run went on"  # the user's file where it was
+    (kept,) = spare.iterdir()
+    check_results(kept, {"trajectory.npz", "summary.json"})
