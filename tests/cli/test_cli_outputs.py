@@ -421,3 +421,50 @@ def test_a_file_the_user_puts_into_the_folder_during_the_run_is_not_moved(here, 
     assert after["draft.txt"][1] == b"written while the run went on"  # the user's file where it was
     (kept,) = spare.iterdir()
     check_results(kept, {"trajectory.npz", "summary.json"})
+
+
+MOUNT_CHILD = r"""
+import json, subprocess, sys
+from pathlib import Path
+from robot_containment.errors import OutputError
+from robot_containment.sim import output
+
+root = Path(sys.argv[1])
+mounted, readonly = root / "mounted", root / "readonly"
+subprocess.run(["mount", "-t", "tmpfs", "tmpfs", str(mounted)], check=True)
+subprocess.run(["mount", "-t", "tmpfs", "-o", "ro", "tmpfs", str(readonly)], check=True)
+report = {}
+for generation in (1, 2):
+    folder = output.prepare_results_folder(mounted)
+    report[f"mode{generation}"] = folder.mode
+    folder.write([lambda d, g=generation: (d / "a.txt").write_text(f"gen {g}")], {"generation": generation})
+    report[f"verified{generation}"] = output.verify_results_folder(mounted).data["generation"]
+report["entries"] = sorted(p.name for p in mounted.iterdir())
+try:
+    output.prepare_results_folder(readonly / "new")
+except OutputError as exc:
+    report["readonly"] = str(exc)
+print(json.dumps(report))
+"""
+
+
+def test_a_mount_point_is_written_in_place_and_a_read_only_file_system_is_refused(tmp_path):
+    """In a private mount namespace (unshare -m): DIR is a tmpfs mount point (a swap would fail with
+    EBUSY), and a read-only tmpfs (EROFS, which even root cannot write)."""
+    unshare = shutil.which("unshare")
+    if os.geteuid() != 0 or unshare is None:
+        pytest.skip("needs root and unshare(1) to mount in a private namespace")
+    (tmp_path / "mounted").mkdir()
+    (tmp_path / "readonly").mkdir()
+    done = subprocess.run([unshare, "-m", "--propagation", "private", sys.executable, "-c", MOUNT_CHILD, str(tmp_path)],
+                          capture_output=True, text=True, timeout=120, check=False)
+    if done.returncode != 0 and "mount" in done.stderr and "permission denied" in done.stderr.lower():
+        pytest.skip(f"mounting is not permitted here: {done.stderr.strip()}")
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report["mode1"] == "in-place" and report["mode2"] == "in-place"
+    assert report["verified1"] == 1 and report["verified2"] == 2
+    assert report["entries"] == ["a.txt", "manifest.json"]
+    assert "Read-only file system" in report["readonly"] and "--out" in report["readonly"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mounted", "readonly"]
+    assert list((tmp_path / "mounted").iterdir()) == []  # everything went to the namespace's tmpfs
