@@ -30,7 +30,8 @@ Rules (issue 9):
   writable but its parent is not (or `DIR` is a mount point), the results are staged inside
   `DIR` (`DIR/robot-containment-staging-<pid>`) and moved in file by file, the manifest last; a
   kill in between leaves a mix that the next run completes (rolls forward) before anything else.
-- If writing fails anyway at the end (disk full, permissions changed during the run), the
+- If writing fails anyway at the end (disk full, permissions changed during the run), or `DIR`
+  gained a file of the user's during the run (it would be moved with the old results), the
   results are written to a new folder under the system temp folder and `WriteOutcome` says where.
 """
 
