@@ -248,7 +248,8 @@ def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *, ca
 
 # --------------------------------------------------------------------------- outputs
 def trajectory_arrays(result: Result) -> dict[str, np.ndarray]:
-    """The arrays of `trajectory.npz`: t, V, balance_residual, per robot <name>_q/_qd/_X/_X_ref/_e/_tau_cmd/_tau_applied.
+    """The arrays of `trajectory.npz`: t, V, balance_residual, per robot <name>_q/_qd/_X/_X_ref/_e/_tau_cmd/_tau_applied,
+    and per follower <name>_weights.
 
     Raises:
         OutputError: A robot name is not a safe file-name part, or two robots make the same member name.
@@ -262,8 +263,12 @@ def trajectory_arrays(result: Result) -> dict[str, np.ndarray]:
                 raise OutputError(f"robot name {log.name!r} gives the array name {member!r} twice; rename a robot",
                                   robot=log.name, value=member)
             arrays[member] = getattr(log, key)
-    if result.leader_weights is not None:
-        arrays["weights"] = result.leader_weights
+    for name, weights in result.weights.items():
+        member = f"{name}_weights"
+        if member in arrays:
+            raise OutputError(f"robot name {name!r} gives the array name {member!r} twice; rename a robot",
+                              robot=name, value=member)
+        arrays[member] = weights
     return arrays
 
 
