@@ -30,6 +30,8 @@ from typing import Any, TextIO
 import numpy as np
 
 from .errors import (
+    AccuracyError,
+    AccuracyWarning,
     ConfigurationError,
     OutputError,
     RobotContainmentError,
@@ -38,7 +40,7 @@ from .errors import (
 )
 from .scenario.loading import Scenario, load_scenario, shipped_scenarios
 from .scenario.running import RunOutcome, run_scenario
-from .sim.loop import Result
+from .sim.loop import MEMORY_FRACTION, available_memory, log_bytes
 from .sim.output import (
     Writer,
     check_name_part,
@@ -47,10 +49,10 @@ from .sim.output import (
     interrupted_by,
     prepare_results_folder,
 )
+from .sim.result import Result
 from .team.graph import Team
 
 EXIT_OK, EXIT_BUG, EXIT_USAGE = 0, 1, 2
-MEMORY_FRACTION = 0.5  # refuse a log larger than this fraction of the available memory
 RECORDING_MARK = b"<title>MeshCat</title>"  # in the head of every HTML file meshcat's static_html makes
 
 
@@ -156,20 +158,14 @@ def group_warnings(caught: Iterable[warnings.WarningMessage]) -> list[str]:
 
 
 # --------------------------------------------------------------------------- memory
-def log_floats_per_sample(team: Team) -> int:
-    """Numbers the simulation logs per sample: per robot q, qd, X, X_ref, e, edot, tau_cmd, tau_applied
-    and 7 scalars (storages, integrals, Upsilon, manipulability, damping), plus t and the weights."""
-    floats = 1  # t
-    for member in team.members:
-        nq, nv, m = member.robot.model.nq, member.robot.dof, member.robot.task_dim
-        floats += nq + nv + 4 * m + 2 * nv + 7
-    if team.follower is not None:
-        floats += len(team.leaders)
-    return floats
+def logged_samples(duration: float, dt: float, log_every: int = 1) -> int:
+    """Rows the simulation logs: every `log_every`-th step from 0, and the last step."""
+    steps = round(duration / dt)
+    return steps // log_every + 1 + (1 if steps % log_every else 0)
 
 
 def log_size_bytes(team: Team, duration: float, dt: float, log_every: int = 1) -> int:
-    """[bytes] of the log a run keeps in memory (float64), from the team's dimensions.
+    """[bytes] of the log a run keeps in memory, from the team's dimensions (the simulation's own count).
 
     Args:
         team: The team that will run.
@@ -178,24 +174,16 @@ def log_size_bytes(team: Team, duration: float, dt: float, log_every: int = 1) -
         log_every: Keep every N-th sample.
 
     Returns:
-        8 * samples * numbers per sample.
+        `sim.loop.log_bytes` of the logged rows.
     """
-    steps = round(duration / dt)
-    samples = steps // log_every + 1
-    return 8 * samples * log_floats_per_sample(team)
+    return log_bytes(team, logged_samples(duration, dt, log_every))
 
 
 def available_memory_bytes() -> int | None:
-    """[bytes] Memory available to a new allocation (Linux MemAvailable), or None if unknown."""
+    """[bytes] Memory available to a new allocation (the simulation's measure), or None if unknown."""
     try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
+        return available_memory()
+    except (OSError, ValueError):
         return None
 
 
@@ -209,7 +197,9 @@ def _gb(n: float) -> str:
 
 def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *, can_decimate: bool,
                    available: int | None = None) -> None:
-    """Refuse before simulating a run whose log would not fit in memory.
+    """Refuse before simulating a run whose log would not fit in memory, naming the command's options.
+
+    The simulation refuses it too (`sim.loop.simulate`); this check only words it for the command.
 
     Args:
         team: The team that will run.
@@ -231,18 +221,15 @@ def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *, ca
     if needed <= budget:
         return
     steps = round(duration / dt)
-    samples = steps // log_every + 1
     fix = "use a larger --dt or a shorter --duration"
     if can_decimate:
-        every = log_every
-        while log_size_bytes(team, duration, dt, every) > budget / 2 and every < steps:
-            every *= 2
-        every = max(every, log_every + 1)
+        every = max(log_every + 1, math.ceil(log_every * needed / (0.5 * budget)))
+        every = min(every, max(steps, 1))
         fix = (f"keep every N-th sample with --log-every {every} (about {_gb(log_size_bytes(team, duration, dt, every))}), "
                f"or {fix}")
     raise ConfigurationError(
-        f"a {duration:g} s run at dt = {dt:g} s keeps {samples:,} samples of {log_floats_per_sample(team)} numbers: "
-        f"about {_gb(needed)} of memory, more than {MEMORY_FRACTION:.0%} of the {_gb(available)} available; {fix}",
+        f"a {duration:g} s run at dt = {dt:g} s keeps {logged_samples(duration, dt, log_every):,} samples: about "
+        f"{_gb(needed)} of memory, more than {MEMORY_FRACTION:.0%} of the {_gb(available)} available; {fix}",
         key="--log-every", value=needed, needed_bytes=needed, available_bytes=available)
 
 
@@ -322,9 +309,10 @@ def _extra_keywords(args: argparse.Namespace) -> dict[str, Any]:
     return extra
 
 
-def _member_keys(team: Team) -> list[str]:
-    """Where each member's name comes from in the scenario file (leaders[i].name, follower.name)."""
-    return [f"leaders[{i}].name" for i in range(len(team.leaders))] + (["follower.name"] if team.follower else [])
+def _member_keys(scenario: Scenario, team: Team) -> list[str]:
+    """Where each member's name comes from in the scenario file (leaders[i].name, followers[j].name, ...)."""
+    keys = {spec.name: spec.key for spec in getattr(scenario, "robots", [])}
+    return [f"{keys.get(m.name, 'robot')}.name" for m in team.members]
 
 
 def _side_by_side(scenario: Scenario) -> float:
@@ -358,12 +346,14 @@ def _run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as building:
         warnings.simplefilter("always")
         team = scenario.build_team()
-    for key, member in zip(_member_keys(team), team.members):
+    for key, member in zip(_member_keys(scenario, team), team.members):
         check_name_part(member.name, key=f"{scenario.path}: {key}", robot=member.name, what="the robot name")
     check_log_fits(team, duration, dt, args.log_every, can_decimate=_supported("log_every"))
     for line in folder.recovered:
         print(f"note: {line}", file=sys.stderr)
-    print(f"{scenario.name}: {len(team.leaders)} leaders, {'1 follower' if team.follower else 'no follower'}, "
+    followers = len(team.followers)
+    print(f"{scenario.name}: {len(team.leaders)} leader{'s' * (len(team.leaders) != 1)}, "
+          f"{followers or 'no'} follower{'s' * (followers != 1)}, "
           f"{duration:g} s at dt = {dt:g} s ({integrator}{f', control every {period:g} s' if period else ''}"
           f"{f', log every {args.log_every} steps' if args.log_every > 1 else ''}"
           f"{f', {args.plant} plant' if args.plant else ''})")
@@ -375,6 +365,8 @@ def _run(args: argparse.Namespace) -> int:
             from .viz.viewer import make_display_callback
 
             on_step = make_display_callback(viewer, dt, args.viz_fps)
+        metadata = {"scenario": scenario.name, "scenario_file": str(scenario.path),
+                    "command": ["robot-containment", *(sys.argv[1:] if args.argv is None else args.argv)]}
         try:
             outcome = run_scenario(scenario, duration=duration, dt=dt, integrator=integrator, control_period=period,
                                    progress=progress, on_step=on_step, team=team, **extra)
@@ -382,13 +374,23 @@ def _run(args: argparse.Namespace) -> int:
             progress.finish()
             print(f"\ninterrupted: nothing was written; {folder.given} is as it was", file=sys.stderr)
             return _interrupted(interrupted_by())
+        except AccuracyError as exc:  # --strict: the results do not replace those in --out
+            progress.finish()
+            outcome = exc.data.get("outcome")
+            if not isinstance(outcome, RunOutcome):
+                raise
+            for line in group_warnings(list(building) + [w for w in outcome.warnings
+                                                          if not issubclass(w.category, AccuracyWarning)]):
+                print(line, file=sys.stderr)
+            kept = folder.write_elsewhere(_writers(outcome, plots=not args.no_plots, title=scenario.name), metadata,
+                                          "--strict")
+            raise AccuracyError(f"{one_line(exc)}; with --strict {folder.given} is left as it was and this run's "
+                                f"results are in {kept.path}", value=exc.value, kept=str(kept.path)) from exc
         finally:
             progress.finish()
         for line in group_warnings(list(building) + list(outcome.warnings)):
             print(line, file=sys.stderr)
         writers = _writers(outcome, plots=not args.no_plots, title=scenario.name)
-        metadata = {"scenario": scenario.name, "scenario_file": str(scenario.path),
-                    "command": ["robot-containment", *sys.argv[1:]] if args.argv is None else ["robot-containment", *args.argv]}
         try:
             written = folder.write(writers, metadata)
         except KeyboardInterrupt:
@@ -450,28 +452,33 @@ def _write_html(args: argparse.Namespace, team: Team, side_by_side: float, durat
 
 
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
+    """The summary's headline numbers, one line each."""
     print(f"wall time {summary['wall_time_s']:.2f} s for {summary['steps']} steps")
     for robot in summary["robots"]:
         final = list(robot["error_norm_at"].values())[-1]
         print(f"  {robot['role']:8s} {robot['name']:4s} |e| final {final:.3e} m, max |tau applied| "
               f"{max(robot['max_abs_applied_torque']):.3f} N m, saturated fraction "
               f"{np.round(robot['saturated_fraction'], 4).tolist()}")
-    if "containment" in summary:
-        c = summary["containment"]
-        print(f"  containment: hull distance final {c['hull_distance_final']:.3e} m, within 1 mm from "
-              f"{c['within_1mm_of_hull_from_s']} s")
+    followers = summary.get("followers") or ({"": summary["containment"]} if "containment" in summary else {})
+    for name, c in followers.items():
+        print(f"  containment{f' of {name}' if name else ''}: hull distance final {c['hull_distance_final']:.3e} m, "
+              f"within 1 mm from {c['within_1mm_of_hull_from_s']} s")
     s = summary["storage_function"]
     relative = s.get("balance_residual_relative")
     print(f"  storage function: V0 {s['V0']:.4f}, V final {s['V_final']:.4f}, max increase {s['max_increase']:.2e}, "
           f"balance residual max {s['balance_residual_max']:.2e}"
           + (f" ({relative:.2e} of V0)" if isinstance(relative, (int, float)) else ""))
-    accuracy = summary.get("accuracy", s.get("accuracy"))
-    if accuracy is not None:
-        if isinstance(accuracy, dict):
-            text = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in accuracy.items())
+    accuracy = summary.get("accuracy")
+    if isinstance(accuracy, dict) and {"ok", "relative", "tolerance"} <= set(accuracy):
+        if accuracy["ok"]:
+            print(f"  accuracy: the balance holds ({accuracy['relative']:.2e} of V0, tolerance {accuracy['tolerance']:g})")
         else:
-            text = str(accuracy)
-        print(f"  accuracy: {one_line(text)}")
+            advice = (f"; rerun with dt <= {accuracy['suggested_dt']:.2g} s" if accuracy.get("suggested_dt")
+                      else "; rerun with a smaller dt")
+            print(f"  accuracy: INACCURATE run, balance residual {accuracy['relative']:.2e} of V0 > tolerance "
+                  f"{accuracy['tolerance']:g}{advice}")
+    elif accuracy is not None:
+        print(f"  accuracy: {one_line(accuracy)}")
     print(f"written to {out}")
 
 

@@ -756,7 +756,7 @@ class ResultsFolder:
         self.published = False
         changed = self._changed()
         if changed:
-            return self._keep_elsewhere(writers, metadata, changed)
+            return self.write_elsewhere(writers, metadata, changed)
         created = []
         parent = self.publisher.staging.parent
         while not parent.exists():
@@ -765,7 +765,7 @@ class ResultsFolder:
         try:
             self._stage_and_publish(writers, metadata, created)
         except OSError as exc:
-            return self._keep_elsewhere(writers, metadata, _describe(exc))
+            return self.write_elsewhere(writers, metadata, _describe(exc))
         return WriteOutcome(self.path, recovered=self.recovered)
 
     def _changed(self) -> str | None:
@@ -813,7 +813,20 @@ class ResultsFolder:
     def previous_files(self) -> frozenset[str]:
         return self.publisher.previous_files
 
-    def _keep_elsewhere(self, writers: Sequence[Writer], metadata: Mapping[str, Any], reason: str) -> WriteOutcome:
+    def write_elsewhere(self, writers: Sequence[Writer], metadata: Mapping[str, Any], reason: str) -> WriteOutcome:
+        """Write complete results into a new folder under the system temp folder; `path` is not touched.
+
+        Args:
+            writers: As for `write`.
+            metadata: As for `write`.
+            reason: Why not `path` (kept in the outcome).
+
+        Returns:
+            The outcome, `kept_elsewhere` True.
+
+        Raises:
+            OutputError: Not even the temp folder could take them.
+        """
         try:
             fallback = Path(tempfile.mkdtemp(prefix=f"{TAG}-{self.path.name}-"))
         except OSError as exc:

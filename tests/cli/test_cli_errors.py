@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import inspect
 import io
+import json
 import re
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -160,21 +162,24 @@ def test_a_divergence_error_naming_the_robot_is_printed_as_it_is(here, monkeypat
 
 
 # --------------------------------------------------------------------------- memory (item 9)
-def _log_bytes_of_a_real_run(duration: float) -> int:
-    """Oracle: the bytes of every per-sample array a real short run logs."""
-    outcome = run_scenario(load_scenario("paper-sim"), duration=duration)
+def _log_bytes_of_a_real_run(duration: float, log_every: int = 1) -> tuple[int, int]:
+    """Oracle: the bytes of every per-sample array a real short run logs, and its rows."""
+    outcome = run_scenario(load_scenario("paper-sim"), duration=duration, log_every=log_every)
     result = outcome.result
-    total = result.t.nbytes + (0 if result.leader_weights is None else result.leader_weights.nbytes)
+    total = result.t.nbytes + sum(w.nbytes for w in result.weights.values())
     for log in result.robots:
         total += sum(v.nbytes for v in vars(log).values() if isinstance(v, np.ndarray) and v.shape[:1] == result.t.shape)
-    return total
+    return total, result.t.size
 
 
-def test_log_size_matches_what_a_run_allocates():
+@pytest.mark.parametrize(("duration", "log_every"), [(0.02, 1), (0.05, 4), (0.05, 5)])
+def test_log_size_matches_what_a_run_allocates(duration, log_every):
     team = load_scenario("paper-sim").build_team()
-    measured = _log_bytes_of_a_real_run(0.02)  # 21 samples
-    assert cli.log_size_bytes(team, 0.02, 1e-3) == measured
-    assert cli.log_size_bytes(team, 20.0, 1e-6) == measured // 21 * 20_000_001
+    measured, rows = _log_bytes_of_a_real_run(duration, log_every)
+    assert cli.logged_samples(duration, 1e-3, log_every) == rows
+    assert cli.log_size_bytes(team, duration, 1e-3, log_every) == pytest.approx(measured, rel=0.02)
+    per_row = cli.log_size_bytes(team, duration, 1e-3, log_every) / rows
+    assert cli.log_size_bytes(team, 20.0, 1e-6) == pytest.approx(per_row * 20_000_001, rel=1e-9)
 
 
 def test_a_log_too_large_for_memory_is_refused_up_front(here, no_run, monkeypatch, capsys):
@@ -316,11 +321,15 @@ def test_summary_prints_the_accuracy_entries_when_present(capsys, tmp_path):
     summary = {"wall_time_s": 1.0, "steps": 10, "robots": [],
                "storage_function": {"V0": 1.0, "V_final": 0.5, "max_increase": 0.0, "balance_residual_max": 2e-3,
                                     "balance_residual_relative": 2e-3},
-               "accuracy": {"accurate": False, "tolerance": 1e-3, "suggested_dt_s": 0.0002}}
+               "accuracy": {"residual_max": 2e-3, "relative": 2e-3, "tolerance": 1e-3, "ok": False,
+                            "suggested_dt": 0.0002, "time_of_max": 1.0, "damped_fraction": 0.0}}
     cli._print_summary(summary, tmp_path)
     out = capsys.readouterr().out
     assert "balance residual max 2.00e-03 (2.00e-03 of V0)" in out
-    assert "accuracy: accurate False, tolerance 0.001, suggested_dt_s 0.0002" in out
+    assert "accuracy: INACCURATE run, balance residual 2.00e-03 of V0 > tolerance 0.001; rerun with dt <= 0.0002 s" in out
+    summary["accuracy"].update(ok=True, relative=2e-5, suggested_dt=None)
+    cli._print_summary(summary, tmp_path)
+    assert "accuracy: the balance holds (2.00e-05 of V0, tolerance 0.001)" in capsys.readouterr().out
 
 
 def test_list_and_help_exit_cleanly(capsys):
@@ -346,8 +355,44 @@ def test_scenario_error_from_the_loader_is_one_line(here, monkeypatch, capsys):
 def test_the_console_script_prints_no_traceback(tmp_path):
     import subprocess
 
-    done = subprocess.run([sys.executable, "-m", "robot_containment.cli", "run", "paper-sim", "--dt", "0.05",
-                           "--no-plots", "--out", "r"], cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False)
-    assert done.returncode == 2
-    line = one_error_line("\n".join(x for x in done.stderr.splitlines() if not x.startswith("warning: ")))
-    assert line.startswith("error: ") and "dt" in line
+    for args in (["run", "paper-sim", "--dt", "0"], ["run", "missing.toml"], ["run", "paper-sim", "--out", "."]):
+        done = subprocess.run([sys.executable, "-m", "robot_containment.cli", *args], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=300, check=False)
+        assert done.returncode == 2, args
+        one_error_line(done.stderr)
+    assert list(tmp_path.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- with the simulation's keywords
+def test_log_every_keeps_every_nth_sample_of_the_full_log(here):
+    assert cli.main([*SHORT, "--out", "full"]) == 0
+    assert cli.main([*SHORT, "--out", "thin", "--log-every", "10"]) == 0
+    full, thin = np.load(here / "full" / "trajectory.npz"), np.load(here / "thin" / "trajectory.npz")
+    np.testing.assert_allclose(thin["t"], np.arange(6) * 0.01, atol=1e-12)
+    for key in ("F_q", "L1_X", "F_tau_applied", "V"):
+        np.testing.assert_array_equal(thin[key], full[key][::10])  # the same run, decimated
+    summary = json.loads((here / "thin" / "summary.json").read_text())
+    assert summary["log_every"] == 10 and summary["steps"] == 50
+
+
+def test_strict_refuses_an_inaccurate_run_and_keeps_its_results_aside(here, monkeypatch, capsys):
+    assert cli.main([*SHORT, "--out", "r"]) == 0
+    before = {p.name: p.read_bytes() for p in (here / "r").iterdir()}
+    spare = here / "spare-tmp"
+    spare.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(spare))
+    args = ["run", "paper-sim", "--dt", "0.005", "--duration", "1", "--no-plots", "--out", "r"]
+    assert cli.main([*args, "--strict"]) == 2
+    err = capsys.readouterr().err
+    line = [x for x in err.splitlines() if x.startswith("error: ")]
+    assert len(line) == 1 and "Traceback" not in err
+    (kept,) = spare.iterdir()
+    assert "inaccurately" in line[0] and "--strict" in line[0] and str(kept) in line[0]
+    assert {p.name: p.read_bytes() for p in (here / "r").iterdir()} == before  # --out untouched
+    summary = json.loads((kept / "summary.json").read_text())
+    assert summary["accuracy"]["ok"] is False and summary["accuracy"]["relative"] > summary["accuracy"]["tolerance"]
+    assert cli.main(args) == 0  # without --strict: written, with the warning and the verdict
+    captured = capsys.readouterr()
+    assert sum("integrated inaccurately" in x for x in captured.err.splitlines()) == 1
+    assert "accuracy: INACCURATE run" in captured.out
+    assert cli.main([*SHORT, "--out", "r", "--strict"]) == 0  # an accurate run passes

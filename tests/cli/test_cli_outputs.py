@@ -377,7 +377,7 @@ def test_unsafe_robot_names_are_refused_before_the_run(here, no_run, capsys, nam
     before = snapshot(here.parent)
     assert cli.main(["run", str(scenario), "--duration", "0.05", "--no-plots", "--out", "r"]) == 2
     line = one_error_line(capsys.readouterr().err)
-    assert "leaders[0].name" in line and repr(name) in line and "e.g." in line
+    assert "leaders[0].name" in line and repr(name) in line and "letters, digits" in line
     assert snapshot(here.parent) == before
 
 
@@ -385,7 +385,7 @@ def test_an_unsafe_scenario_name_cannot_make_the_default_folder(here, no_run, ca
     scenario = _scenario_with(here, 'name = "paper-sim"', 'name = "../../evil"')
     assert cli.main(["run", str(scenario), "--duration", "0.05", "--no-plots"]) == 2
     line = one_error_line(capsys.readouterr().err)
-    assert "name" in line and "'../../evil'" in line and "--out" in line
+    assert ": name: " in line and "'../../evil'" in line
     assert sorted(p.name for p in here.iterdir()) == ["evil.toml"]
 
 
