@@ -299,9 +299,10 @@ def test_sigterm_during_the_run_leaves_the_previous_results_and_nothing_else(tmp
     assert cli.main([*SHORT, "--out", str(tmp_path / "r")]) == 0
     before = snapshot(tmp_path)
     process = subprocess.Popen([sys.executable, "-m", "robot_containment.cli", "run", "paper-sim", "--no-plots",
-                                "--out", "r"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                "--duration", "200", "--log-every", "100", "--out", "r"], cwd=tmp_path,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     progress = process.stderr.readline()  # the first progress line: the simulation is under way (after ~1 s)
-    assert progress.startswith("paper-sim: ") and "% of 20000 steps" in progress, progress
+    assert progress.startswith("paper-sim: ") and "% of 200000 steps" in progress, progress
     process.terminate()
     _, err = process.communicate(timeout=60)
     assert process.returncode == 143
