@@ -132,6 +132,10 @@ def test_missing_and_bad_scenario_files_are_one_line(here, capsys):
     bad.write_text("duration = [\n")
     assert cli.main(["run", str(bad)]) == 2
     assert "bad.toml" in one_error_line(capsys.readouterr().err)
+    binary = here / "binary.toml"
+    binary.write_bytes(b"\x00\xff\xfe garbage")
+    assert cli.main(["run", str(binary)]) == 2
+    assert "binary.toml" in one_error_line(capsys.readouterr().err)
 
 
 def test_side_by_side_must_be_a_number_when_drawn(here, no_run, capsys):
