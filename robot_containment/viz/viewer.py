@@ -1,290 +1,541 @@
-"""A meshcat viewer of a team: the arms, the leaders' hull, the paths, live or recorded.
+"""Meshcat viewers: `Viewer` for any robots from your own loop, `ContainmentViewer` for a team.
 
-    viewer = ContainmentViewer(team)          # starts a loopback-only meshcat server
-    print(viewer.url)
-    viewer.display([q_L1, q_L2, q_L3, q_F], t)  # from your own loop, at a display rate
+    viewer = Viewer(robot)                     # starts a loopback-only meshcat server
+    print(viewer.url)                          # open it in a browser to watch live
+    for k in range(steps):                     # your loop
+        ...
+        if k % 40 == 0:
+            viewer.display(q)                  # live (a blocking round trip: keep it rare)
+            viewer.record(k * dt, q)           # and/or keep the frame for the recording
+    viewer.save_html("run.html")               # one file that plays by itself, looping
     viewer.close()
 
-Scene layout (meshcat paths):
-    /robots/<name>/visuals/...      each arm (Pinocchio's MeshcatVisualizer), own root node
-    /overlays/desired/<leader>      each leader's desired path          (static line)
-    /overlays/trace/<name>          each task point's trace             (line)
-    /overlays/hull/edge_<i>         the leaders' hull at the instant    (cylinders)
-    /overlays/leader_point/<name>   each leader's task point            (sphere)
-    /overlays/target                the follower's target sum a_z X_Lz  (sphere)
-    /overlays/follower_tip          the follower's task point           (sphere)
-Overlays are drawn in the follower's task plane: task coordinates (a, b) map through the
-follower's task axes (SPEC section 5), so containment is visible even when the leaders move in
-another plane. `side_by_side` [m] draws the arms apart along y (no task coordinate changes).
+Several robots: `Viewer([r1, r2], roles=["leader", "follower"], offsets=[...])` and a list of
+configurations in `display`/`record`. `roles` (or `colors`) colour every robot, meshed arms
+included; without them each robot keeps its own materials. `add_marker(name)` adds a sphere that
+`display(..., markers={name: xyz})` moves (a target, say).
+
+`ContainmentViewer(team)` is a `Viewer` of the team's members with the team's overlays (the
+leaders' desired paths, task points and hull, each follower's target and task point, traces;
+see overlays.py), live from a loop (`display(qs, t)`), replaying a `Result` (`play`), or written
+as an HTML animation (`write_html`). The camera is framed on the robots: the target at the centre
+of their bounding box, the eye far enough for the links' bounding boxes to span 85 % of the view.
 """
 
 from __future__ import annotations
 
-import atexit
+import contextlib
 import math
-import os
-import subprocess
-import sys
 import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Self
 
 import numpy as np
 
-from ..errors import ViewerError
-from ..analysis.metrics import hull_edges
-from ..viz.palette import FOLLOWER_COLOR, member_color
-from ..team.graph import Team
+from ..errors import ConfigurationError, StateError, ViewerError
+from ..model.robot import Robot
+from .camera import DEFAULT_DIRECTION, CameraView, direction_for_axes, frame_points
+from .overlays import (
+    FollowerOverlay,
+    LeaderDrawing,
+    LeaderOverlay,
+    Overlay,
+    TaskPlane,
+    TraceOverlay,
+    translation,
+)
+from .palette import TARGET_COLOR, as_rgba, hex_color, role_colors
+from .recording import Frame, build_animation, thin, write_atomic
+from .robots import RobotVisual
+from .server import MeshcatServer, probe_server
 
-AXIS = {"x": 0, "y": 1, "z": 2}
+__all__ = ["ContainmentViewer", "MeshcatServer", "Viewer", "ViewerError", "make_display_callback"]
 
-
-def _hex(rgba) -> int:
-    r, g, b = (int(round(255 * c)) for c in rgba[:3])
-    return (r << 16) | (g << 8) | b
-
-
-def _probe(zmq_url: str, timeout: float = 3.0) -> str:
-    """Ask a meshcat server for its web URL, failing after `timeout` [s] instead of hanging."""
-    import zmq
-
-    socket = zmq.Context.instance().socket(zmq.REQ)
-    socket.setsockopt(zmq.LINGER, 0)
-    try:
-        socket.connect(zmq_url)
-        socket.send(b"url")
-        if not socket.poll(int(timeout * 1000)):
-            raise ViewerError(f"no meshcat server answers at {zmq_url} within {timeout:g} s; start one "
-                              "(meshcat-server) or omit --zmq-url to let the package start its own")
-        return socket.recv().decode()
-    except zmq.ZMQError as exc:
-        raise ViewerError(f"cannot reach a meshcat server at {zmq_url}: {exc}") from exc
-    finally:
-        socket.close(linger=0)
+CAMERA_SAMPLES = 60  # configurations sampled per robot to frame the camera on a recording
 
 
-class MeshcatServer:
-    """A meshcat server process of our own: loopback only, dies with us (see server.py)."""
-
-    def __init__(self, timeout: float = 20.0) -> None:
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "robot_containment.viz.server", "--parent", str(os.getpid())],
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-            start_new_session=True, text=True,
-        )
-        urls = {}
-        deadline = time.monotonic() + timeout
-        while len(urls) < 2:
-            line = self.process.stdout.readline()
-            if not line:
-                code = self.process.poll()
-                raise ViewerError(f"the meshcat server exited (code {code}) before printing its URLs")
-            if "=" in line:
-                key, value = line.strip().split("=", 1)
-                urls[key] = value
-            if time.monotonic() > deadline:
-                self.stop()
-                raise ViewerError("the meshcat server did not start within 20 s")
-        self.zmq_url, self.web_url = urls["zmq_url"], urls["web_url"]
-        atexit.register(self.stop)
-
-    def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(5)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        if self.process.stdout:
-            self.process.stdout.close()
+def _unique_names(names: Sequence[str]) -> list[str]:
+    """Names made unique by suffixes _2, _3, ... (two Pandas are "panda" and "panda_2")."""
+    seen: dict[str, int] = {}
+    out = []
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        out.append(name if seen[name] == 1 else f"{name}_{seen[name]}")
+    return out
 
 
-class ContainmentViewer:
-    """Every robot of a team, its paths and the leaders' hull in one meshcat scene.
+class Viewer:
+    """Robots in one meshcat scene: live display, recording from any loop, a self-playing HTML.
 
-    team         -- the `Team` to show
-    zmq_url      -- attach to a meshcat server the user runs; None starts our own (127.0.0.1)
-    side_by_side -- [m] draw robot k at y = k * side_by_side (planar teams in one plane)
-    duration     -- [s] span of the leaders' desired paths to draw
+    Attributes:
+        robots: The robots, in the order of the configurations given to `display`/`record`.
+        names: Their scene names (`/robots/<name>`).
+        offsets: [m] Each robot's display translation.
+        url: The page to open in a browser.
+        vis: The `meshcat.Visualizer` (send your own objects with `vis[path].set_object(...)`).
+        camera: The last `CameraView` set, or None.
     """
 
-    def __init__(self, team: Team, *, zmq_url: str | None = None, side_by_side: float = 0.0, duration: float = 20.0):
-        import meshcat
-        import meshcat.geometry as g
-        from pinocchio.visualize import MeshcatVisualizer
+    def __init__(self, robots: Robot | Sequence[Robot], *, zmq_url: str | None = None,
+                 names: Sequence[str] | None = None,
+                 colors: Sequence[Sequence[float] | str | int | None] | None = None,
+                 roles: Sequence[str] | None = None, offsets: Sequence[Sequence[float]] | None = None,
+                 overlays: Sequence[Overlay] = (), camera_direction: Sequence[float] = DEFAULT_DIRECTION,
+                 fill: float = 0.85) -> None:
+        """Connect to (or start) a meshcat server and load the robots.
 
-        self.team, self.g = team, g
-        self.server = None
+        Args:
+            robots: A `Robot` or a list of them (each loaded with its geometry).
+            zmq_url: Attach to a meshcat server you run; None starts our own, on 127.0.0.1 only,
+                stopped by `close` or when this process ends.
+            names: Scene names; default the robots' names, made unique (panda, panda_2).
+            colors: An RGBA in [0, 1], "#rrggbb" or 0xRRGGBB per robot (None: its own materials).
+            roles: "leader" or "follower" per robot: the team palette (ignored if colors given).
+                Without colors and roles every robot keeps its own materials.
+            offsets: [m] A display translation per robot (e.g. to put arms side by side).
+            overlays: `Overlay`s drawn with the robots.
+            camera_direction: From the robots towards the eye (world frame, z up).
+            fill: Fraction of the view the robots span (their links' bounding boxes), in (0, 1].
+
+        Raises:
+            ViewerError: No server can be started or reached, or a robot has no geometry.
+            ConfigurationError: names, colors, roles or offsets do not match the robots.
+        """
+        self.robots = [robots] if isinstance(robots, Robot) else list(robots)
+        if not self.robots or not all(isinstance(r, Robot) for r in self.robots):
+            raise ConfigurationError("give a Robot or a non-empty list of Robots to show", key="robots")
+        count = len(self.robots)
+        self.names = _unique_names([r.name for r in self.robots] if names is None else list(names))
+        if len(self.names) != count:
+            raise ConfigurationError(f"names: {len(self.names)} given for {count} robots", key="names",
+                                     value=self.names)
+        rgba = self._colors(count, colors, roles)
+        if offsets is None:
+            offsets = [(0.0, 0.0, 0.0)] * count
+        offsets = [np.asarray(o, dtype=float) for o in offsets]
+        if len(offsets) != count or any(o.shape != (3,) or not np.all(np.isfinite(o)) for o in offsets):
+            raise ConfigurationError(f"offsets: give one finite (x, y, z) [m] per robot ({count})", key="offsets")
+        self.offsets = offsets
+        self.camera_direction, self.fill = tuple(float(c) for c in camera_direction), float(fill)
+        self._visuals = [RobotVisual(n, r, c, o) for n, r, c, o in zip(self.names, self.robots, rgba, offsets)]
+        self.server: MeshcatServer | None = None
+        self.vis: Any = None
+        self._connect(zmq_url)
+        self.camera: CameraView | None = None
+        self._overlays: list[Overlay] = []
+        self._markers: dict[str, str] = {}
+        self._static_points: list[np.ndarray] = []
+        self._frames: list[Frame] = []
+        try:
+            for visual in self._visuals:
+                visual.load(self.vis)
+            for overlay in overlays:
+                self.add_overlay(overlay)
+        except Exception:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _colors(count: int, colors: Sequence[Any] | None, roles: Sequence[str] | None) -> list[Any]:
+        if colors is not None:
+            if len(colors) != count:
+                raise ConfigurationError(f"colors: {len(colors)} given for {count} robots", key="colors")
+            return [None if c is None else as_rgba(c) for c in colors]
+        if roles is not None:
+            if len(roles) != count:
+                raise ConfigurationError(f"roles: {len(roles)} given for {count} robots", key="roles")
+            return list(role_colors(roles))
+        return [None] * count
+
+    def _connect(self, zmq_url: str | None) -> None:
+        import meshcat
+        import zmq
+
         try:
             if zmq_url is None:
                 self.server = MeshcatServer()
                 zmq_url = self.server.zmq_url
             else:
-                _probe(zmq_url)
+                probe_server(zmq_url)
             self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+            socket = self.vis.window.zmq_socket
+            socket.setsockopt(zmq.RCVTIMEO, 5000)  # [ms]: a dead server raises instead of hanging
+            socket.setsockopt(zmq.SNDTIMEO, 5000)
+            self.url: str = self.vis.url()
         except ViewerError:
+            self.close()
             raise
         except Exception as exc:  # zmq / tornado errors of every kind
             self.close()
-            raise ViewerError(f"cannot start or reach a meshcat server ({exc}); run without the viewer") from exc
-        self._set_timeout()
-        self.url = self.vis.url()
-        self.offsets = [np.array([0.0, k * side_by_side, 0.0]) for k in range(len(team.members))]
-        self.visualizers = []
-        for k, member in enumerate(team.members):
-            robot = member.robot
-            if robot.visual_model is None:
-                raise ViewerError(f"robot '{member.name}' was loaded without geometry; load it with load_geometry=True")
-            color = member_color(k, member is team.follower)
-            viz = MeshcatVisualizer(robot.model, None, robot.visual_model)
-            viz.initViewer(viewer=self.vis)
-            viz.loadViewerModel(rootNodeName=f"robots/{member.name}", visual_color=list(color))
-            self.vis[f"robots/{member.name}"].set_transform(self._translation(self.offsets[k]))
-            self.visualizers.append(viz)
-        self._plane = self._follower_plane()
-        self._traces = [[] for _ in team.members]
-        self._build_overlays(duration)
-        self._set_camera()
+            raise ViewerError(f"cannot start or reach a meshcat server ({exc}); run without the viewer or give "
+                              "zmq_url= of a server you run", key="zmq_url", value=zmq_url) from exc
 
-    # ------------------------------------------------------------------ set-up
-    def _set_timeout(self, milliseconds: int = 5000) -> None:
-        import zmq
+    def add_overlay(self, overlay: Overlay) -> None:
+        """Draw an `Overlay` with the robots from now on (its objects are sent now)."""
+        overlay.create(self.vis)
+        self._overlays.append(overlay)
+        points = overlay.world_points()
+        if len(points):
+            self._static_points.append(np.asarray(points, dtype=float).reshape(-1, 3))
 
-        socket = self.vis.window.zmq_socket
-        socket.setsockopt(zmq.RCVTIMEO, milliseconds)
-        socket.setsockopt(zmq.SNDTIMEO, milliseconds)
+    def add_marker(self, name: str, radius: float = 0.015,
+                   color: Sequence[float] | str | int = TARGET_COLOR) -> str:
+        """A sphere that `display`/`record` move with `markers={name: (x, y, z)}`.
 
-    @staticmethod
-    def _translation(p) -> np.ndarray:
-        T = np.eye(4)
-        T[:3, 3] = p
-        return T
+        Args:
+            name: The marker's name (scene path `/markers/<name>`).
+            radius: [m] Its radius.
+            color: RGBA in [0, 1], "#rrggbb" or 0xRRGGBB.
 
-    def _follower_plane(self):
-        """(axes, base point) mapping task coordinates into the follower's displayed plane."""
-        reference = self.team.follower or self.team.leaders[0]
-        k = self.team.members.index(reference)
-        robot = reference.robot
-        axes = [AXIS[a] for a in robot.task_axes]
-        base = np.zeros(3)
-        import pinocchio as pin
+        Returns:
+            Its scene path.
 
-        data = robot.model.createData()
-        pin.framesForwardKinematics(robot.model, data, reference.q0)
-        base[:] = data.oMf[robot.frame_ids[0]].translation + self.offsets[k]
-        return axes, base
+        Raises:
+            ConfigurationError: The radius is not positive or the name contains '/'.
+        """
+        import meshcat.geometry as g
 
-    def to_world(self, x: np.ndarray) -> np.ndarray:
-        """A task point (in the follower's task coordinates) as a world point of its plane."""
-        axes, base = self._plane
-        p = base.copy()
-        for value, axis in zip(x, axes):
-            p[axis] = value
-        return p
+        if not radius > 0 or not name or "/" in name:
+            raise ConfigurationError(f"marker {name!r}: give a name without '/' and a radius > 0 [m] (got {radius})",
+                                     key="name", value=name)
+        rgba = as_rgba(color, key="color")
+        path = f"markers/{name}"
+        self.vis[path].set_object(g.Sphere(float(radius)), g.MeshLambertMaterial(
+            color=hex_color(rgba), opacity=rgba[3], transparent=rgba[3] < 1.0))
+        self._markers[name] = path
+        return path
 
-    def _build_overlays(self, duration: float) -> None:
-        g = self.g
-        for k, leader in enumerate(self.team.leaders):
-            color = _hex(member_color(k, follower=False))
-            ts = np.linspace(0.0, duration, max(2, int(duration * 20) + 1))
-            path = np.array([self.to_world(leader.reference.sample(t)[0]) for t in ts])
-            self.vis[f"overlays/desired/{leader.name}"].set_object(
-                g.Line(g.PointsGeometry(path.T), g.LineBasicMaterial(color=color, opacity=0.6, transparent=True)))
-            self.vis[f"overlays/leader_point/{leader.name}"].set_object(
-                g.Sphere(0.012), g.MeshLambertMaterial(color=color))
-        if self.team.follower is not None:
-            self.vis["overlays/target"].set_object(g.Sphere(0.014), g.MeshLambertMaterial(color=0xff00ff, opacity=0.8, transparent=True))
-            self.vis["overlays/follower_tip"].set_object(g.Sphere(0.010), g.MeshLambertMaterial(color=_hex(FOLLOWER_COLOR)))
-        n = len(self.team.leaders)
-        self._edge_count = max(1, n * (n - 1) // 2)
-        for i in range(self._edge_count):
-            self.vis[f"overlays/hull/edge_{i}"].set_object(g.Cylinder(1.0, 0.004), g.MeshLambertMaterial(color=0x333333))
+    def add_path(self, name: str, points: np.ndarray, color: Sequence[float] | str | int = TARGET_COLOR) -> str:
+        """A static polyline through world points [m] (a desired path, say); kept in view by the camera.
 
-    def _set_camera(self) -> None:
-        """meshcat 0.3.2 orbits the world origin (the arms' bases): vertical task planes are seen
-        from the front and slightly from the side, so that arms drawn side by side stay apart."""
-        axes, _ = self._plane
-        eye = np.array([0.9, -2.3, 1.0]) if sorted(axes) == [0, 2] else np.array([0.7, -1.5, 1.6])
-        x, y, z = eye  # the camera node is y-up: world (x, y, z) is (x, z, -y) there
-        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [float(x), float(z), float(-y)])
+        Returns:
+            Its scene path (`/paths/<name>`).
 
-    # ------------------------------------------------------------------ display
-    @staticmethod
-    def _edge_transform(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Map meshcat's unit cylinder (along y, centred) onto the segment p-q."""
-        d = q - p
-        length = float(np.linalg.norm(d))
-        T = np.eye(4)
-        T[:3, 3] = 0.5 * (p + q)
-        if length < 1e-12:
-            T[:3, :3] = 0.0
-            return T
-        y = d / length
-        helper = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
-        x = np.cross(y, helper)
-        x /= np.linalg.norm(x)
-        z = np.cross(x, y)
-        T[:3, :3] = np.column_stack([x, y * length, z])
-        return T
+        Raises:
+            ConfigurationError: The points are not an (N >= 2, 3) finite array.
+        """
+        import meshcat.geometry as g
 
-    def scene_transforms(self, qs, t: float) -> dict[str, np.ndarray]:
-        """The overlay transforms at (qs, t): leader points, hull edges, target, follower tip."""
-        team = self.team
-        X = [m.robot.task_position(q) for m, q in zip(team.members, qs)]
-        leader_points = np.array(X[: len(team.leaders)])
-        transforms = {}
-        world = [self.to_world(x) for x in leader_points]
-        for leader, p in zip(team.leaders, world):
-            transforms[f"overlays/leader_point/{leader.name}"] = self._translation(p)
-        edges = hull_edges(leader_points)
-        for i in range(self._edge_count):
-            if i < len(edges):
-                a, b = edges[i]
-                transforms[f"overlays/hull/edge_{i}"] = self._edge_transform(world[a], world[b])
-            else:
-                transforms[f"overlays/hull/edge_{i}"] = self._edge_transform(world[0], world[0])
-        if team.follower is not None:
-            a = team.follower.weights.sample(t)[0]
-            transforms["overlays/target"] = self._translation(self.to_world(a @ leader_points))
-            transforms["overlays/follower_tip"] = self._translation(self.to_world(X[-1]))
-        return transforms
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2 or not np.all(np.isfinite(points)):
+            raise ConfigurationError(f"path {name!r}: give an (N >= 2, 3) array of finite points [m], got shape "
+                                     f"{points.shape}", key="points")
+        path = f"paths/{name}"
+        self.vis[path].set_object(g.Line(g.PointsGeometry(points.T),
+                                         g.LineBasicMaterial(color=hex_color(as_rgba(color, key="color")))))
+        self._static_points.append(points)
+        return path
 
-    def follower_tip_world(self, q) -> np.ndarray:
-        """Where the follower's task frame is drawn: Pinocchio's placement plus the display offset."""
-        import pinocchio as pin
+    # ------------------------------------------------------------------ frames
+    def _configurations(self, q: Any) -> list[np.ndarray]:
+        """The configurations of every robot from q (one robot: its q; several: a list)."""
+        if len(self.robots) == 1:
+            arr = np.asarray(q[0] if isinstance(q, (list, tuple)) and len(q) == 1 and np.ndim(q[0]) == 1 else q,
+                             dtype=float)
+            qs = [arr]
+        else:
+            if not isinstance(q, (list, tuple)) or len(q) != len(self.robots):
+                got = len(q) if isinstance(q, (list, tuple)) else f"an array of shape {np.shape(q)}"
+                raise StateError(f"give a list of {len(self.robots)} configurations (robots {self.names}), got {got}",
+                                 key="q")
+            qs = [np.asarray(x, dtype=float) for x in q]
+        for robot, name, x in zip(self.robots, self.names, qs):
+            if x.shape != (robot.model.nq,) or not np.all(np.isfinite(x)):
+                raise StateError(f"robot '{name}': q has shape {x.shape}, expected ({robot.model.nq},) finite "
+                                 f"values (joints {robot.joint_names})", robot=name, key="q", value=x.shape)
+        return qs
 
-        member = self.team.follower or self.team.leaders[0]
-        robot = member.robot
-        data = robot.model.createData()
-        pin.framesForwardKinematics(robot.model, data, q)
-        return data.oMf[robot.frame_ids[0]].translation + self.offsets[self.team.members.index(member)]
+    def _make_frame(self, t: float, q: Any, transforms: Mapping[str, np.ndarray] | None,
+                    markers: Mapping[str, Sequence[float]] | None, data: dict[str, Any] | None = None) -> Frame:
+        if not math.isfinite(t):
+            raise StateError(f"t = {t} s must be finite", key="t", value=t)
+        qs = [x.copy() for x in self._configurations(q)]
+        extra = {path: np.asarray(T, dtype=float) for path, T in (transforms or {}).items()}
+        for name, p in (markers or {}).items():
+            if name not in self._markers:
+                raise ConfigurationError(f"marker {name!r} does not exist; add it first with add_marker({name!r}); "
+                                         f"markers: {sorted(self._markers)}", key="markers", value=name)
+            extra[self._markers[name]] = translation(np.asarray(p, dtype=float).reshape(3))
+        task = [r.task_position(x) for r, x in zip(self.robots, qs)] if self._overlays else []
+        return Frame(float(t), qs, task, extra, data or {})
 
-    def display(self, qs, t: float = 0.0, trace: bool = True) -> None:
-        """Show every robot at its configuration in `qs` (team order) at time t [s]."""
-        for viz, q in zip(self.visualizers, qs):
-            viz.display(np.asarray(q, dtype=float))
-        for path, T in self.scene_transforms(qs, t).items():
+    def _transforms(self, frame: Frame) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        for visual, q in zip(self._visuals, frame.qs):
+            out.update(visual.placements(q))
+        for overlay in self._overlays:
+            out.update(overlay.transforms(frame))
+        out.update(frame.transforms)
+        return out
+
+    def _show(self, frame: Frame, update_overlays: bool = True) -> None:
+        if self.camera is None:
+            self.frame_camera(frame.qs, self._marker_points([frame]))
+        for path, T in self._transforms(frame).items():
             self.vis[path].set_transform(T)
-        if trace:
-            self._update_traces(qs)
+        if update_overlays:
+            for overlay in self._overlays:
+                overlay.show(self.vis, frame)
 
-    def _update_traces(self, qs) -> None:
-        g = self.g
-        for k, (member, q) in enumerate(zip(self.team.members, qs)):
-            self._traces[k].append(self.to_world(member.robot.task_position(q)))
-            if len(self._traces[k]) >= 2:
-                color = member_color(k, member is self.team.follower)
-                self.vis[f"overlays/trace/{member.name}"].set_object(
-                    g.Line(g.PointsGeometry(np.array(self._traces[k]).T), g.LineBasicMaterial(color=_hex(color))))
+    def _marker_points(self, frames: Sequence[Frame]) -> np.ndarray:
+        paths = set(self._markers.values())
+        points = [T[:3, 3] for f in frames for path, T in f.transforms.items() if path in paths]
+        return np.array(points) if points else np.zeros((0, 3))
 
-    def show_result(self, result, k: int) -> None:
-        """Show step k of a `Result`."""
-        self.display([log.q[k] for log in result.robots], float(result.t[k]))
+    # ------------------------------------------------------------------ public
+    def display(self, q: Any, t: float = 0.0, *, transforms: Mapping[str, np.ndarray] | None = None,
+                markers: Mapping[str, Sequence[float]] | None = None) -> None:
+        """Show the robots at q now (the first call also frames the camera on them).
 
-    def play(self, result, rate: float = 1.0, fps: float = 25.0) -> None:
+        Args:
+            q: The configuration (one robot) or a list of configurations (several robots).
+            t: [s] Time (for overlays that depend on it).
+            transforms: Scene path -> 4x4 transform of your own nodes.
+            markers: Marker name -> (x, y, z) [m] (see `add_marker`).
+
+        Raises:
+            StateError: A configuration has the wrong size or non-finite entries.
+            ConfigurationError: An unknown marker.
+        """
+        self._show(self._make_frame(t, q, transforms, markers))
+
+    def record(self, t: float, q: Any, *, transforms: Mapping[str, np.ndarray] | None = None,
+               markers: Mapping[str, Sequence[float]] | None = None) -> None:
+        """Keep a frame for `save_html` (nothing is sent to the scene; call `display` to watch live).
+
+        Args:
+            t: [s] The frame's time; frames play at their own times (any order, any rate).
+            q: The configuration (one robot) or a list of configurations (several robots).
+            transforms: Scene path -> 4x4 transform of your own nodes.
+            markers: Marker name -> (x, y, z) [m] (see `add_marker`).
+
+        Raises:
+            StateError: A configuration has the wrong size or non-finite entries, or t is not finite.
+            ConfigurationError: An unknown marker.
+        """
+        self._frames.append(self._make_frame(t, q, transforms, markers))
+
+    @property
+    def frames(self) -> list[Frame]:
+        """The frames recorded so far."""
+        return list(self._frames)
+
+    def clear_recording(self) -> None:
+        """Forget the recorded frames."""
+        self._frames = []
+
+    def frame_camera(self, qs: Sequence[Any] | None = None, points: np.ndarray | None = None) -> CameraView:
+        """Point the camera at the robots so that their bounding box fills `fill` of the view.
+
+        Args:
+            qs: Configurations to keep in view, each what `display` takes (one robot: a list of
+                q; several: a list of lists of q). Default: the robots' neutral configurations.
+            points: Further world points [m] to keep in view.
+
+        Returns:
+            The `CameraView` set.
+        """
+        if qs is None:
+            configurations = [[r.neutral() for r in self.robots]]
+        else:
+            configurations = [self._configurations(q) for q in qs]
+        world = [v.world_points([c[i] for c in configurations]) for i, v in enumerate(self._visuals)]
+        world += self._static_points
+        if points is not None and len(points):
+            world.append(np.asarray(points, dtype=float).reshape(-1, 3))
+        self.camera = frame_points(np.vstack(world), self.camera_direction, self.fill)
+        self.camera.apply(self.vis)
+        return self.camera
+
+    def save_html(self, path: str | Path, *, fps: float | None = None, loop: bool = True) -> int:
+        """Write the recorded frames as one self-contained HTML page that plays by itself.
+
+        The camera is framed on the robots over the whole recording; the page opens at the
+        first frame and plays in real time, looping (meshcat's controls pause and scrub it).
+        The file is written to a temporary name in the same folder and renamed: complete or absent.
+
+        Args:
+            path: The HTML file to write.
+            fps: [1/s] Keep at most this many frames per second (None: every recorded frame).
+            loop: Play forever (True) or once.
+
+        Returns:
+            The file's size [bytes].
+
+        Raises:
+            ConfigurationError: Nothing was recorded.
+            OutputError: The file cannot be written.
+        """
+        frames = thin(self._frames, fps)
+        if not frames:
+            raise ConfigurationError("nothing recorded: call record(t, q) in your loop before save_html", key="frames")
+        step = max(1, len(frames) // CAMERA_SAMPLES)
+        sampled = frames[::step] + [frames[-1]]
+        self.frame_camera([f.qs for f in sampled], self._marker_points(frames))
+        for overlay in self._overlays:
+            overlay.finish(self.vis, frames)
+        self._show(frames[0], update_overlays=False)
+        animation = build_animation(frames, self._transforms)
+        self.vis.set_animation(animation, play=True, repetitions=math.inf if loop else 1)
+        return write_atomic(path, self.vis.static_html())
+
+    def close(self) -> None:
+        """Disconnect, and stop the server this viewer started (if any); safe to call twice."""
+        vis = getattr(self, "vis", None)
+        if vis is not None:
+            with contextlib.suppress(Exception):  # already closed
+                vis.window.zmq_socket.close(linger=0)
+            self.vis = None
+        server = getattr(self, "server", None)
+        if server is not None:
+            server.stop()
+            self.server = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# ---------------------------------------------------------------------- teams
+def _followers(team: Any) -> list[Any]:
+    """The team's followers: `team.followers` (graph teams) or `[team.follower]` (one follower)."""
+    followers = getattr(team, "followers", None)
+    if followers is None:
+        follower = getattr(team, "follower", None)
+        followers = [] if follower is None else [follower]
+    return list(followers)
+
+
+def _roles(team: Any) -> list[str]:
+    followers = _followers(team)
+    roles = []
+    for member in team.members:
+        role = getattr(member, "role", None)
+        roles.append(role if role in ("leader", "follower") else
+                     "follower" if any(member is f for f in followers) else "leader")
+    return roles
+
+
+def _follower_target(team: Any, follower: Any, qs: Sequence[np.ndarray], t: float) -> np.ndarray:
+    """A follower's target point (task coordinates) at t for the configurations qs (team order).
+
+    Today's team: sum_z a_z(t) X_Lz, the weights times the leaders' actual task points
+    (SPEC section 2). The one place to re-point at the graph team's reference.
+    """
+    index = {id(m): k for k, m in enumerate(team.members)}
+    points = np.array([leader.robot.task_position(qs[index[id(leader)]]) for leader in team.leaders])
+    return follower.weights.sample(t)[0] @ points
+
+
+class ContainmentViewer(Viewer):
+    """A team in one scene: its robots in role colours and its overlays (see overlays.py).
+
+    In each follower's task plane (SPEC section 5): the leaders' desired paths, task points and
+    hull, the follower's target and its task point, and the traces of all task points.
+    """
+
+    def __init__(self, team: Any, *, zmq_url: str | None = None, side_by_side: float = 0.0,
+                 duration: float = 20.0) -> None:
+        """Args:
+            team: The team (`members`, `leaders`, `follower` or `followers`).
+            zmq_url: Attach to a meshcat server you run; None starts our own (127.0.0.1).
+            side_by_side: [m] Draw robot k at y = k * side_by_side (planar teams in one plane).
+            duration: [s] Span of the leaders' desired paths drawn.
+
+        Raises:
+            ViewerError: No server can be started or reached, or a robot has no geometry.
+        """
+        self.team = team
+        members = list(team.members)
+        roles = _roles(team)
+        offsets = [np.array([0.0, k * side_by_side, 0.0]) for k in range(len(members))]
+        super().__init__([m.robot for m in members], zmq_url=zmq_url, names=[m.name for m in members], roles=roles,
+                         offsets=offsets)
+        self._member_index = {id(m): k for k, m in enumerate(members)}
+        colors = [v.color for v in self._visuals]
+        leaders = [LeaderDrawing(m.name, self._index(m), colors[self._index(m)],
+                                 (lambda t, m=m: m.reference.sample(t)[0]) if getattr(m, "reference", None) else None)
+                   for m in team.leaders]
+        self.followers = _followers(team)
+        self.planes: list[TaskPlane] = []
+        followers_of: dict[Any, list[Any]] = {}
+        anchors = self.followers or list(team.leaders[:1])
+        for member in anchors:
+            k = self._index(member)
+            plane = TaskPlane.of(member.name, member.robot.task_axes, self._visuals[k].task_point_world(member.q0))
+            if plane.key not in followers_of:
+                followers_of[plane.key] = []
+                self.planes.append(plane)
+            followers_of[plane.key].append(member)
+        self.camera_direction = direction_for_axes(self.planes[0].axes)
+        try:
+            for plane in self.planes:
+                drawn = [m for m in self.followers if any(m is f for f in followers_of[plane.key])]
+                self.add_overlay(LeaderOverlay(plane, leaders, duration))
+                for follower in drawn:
+                    k = self._index(follower)
+                    self.add_overlay(FollowerOverlay(plane, follower.name, k, colors[k]))
+                traced = [(m.name, self._index(m), colors[self._index(m)]) for m in list(team.leaders) + drawn]
+                self.add_overlay(TraceOverlay(plane, traced))
+            self.frame_camera([[m.q0 for m in members]])
+        except Exception:
+            self.close()
+            raise
+
+    def _index(self, member: Any) -> int:
+        return self._member_index[id(member)]
+
+    def to_world(self, x: Sequence[float]) -> np.ndarray:
+        """A task point as a world point of the first follower's plane (the first leader's without one)."""
+        return self.planes[0].to_world(x)
+
+    def follower_tip_world(self, q: np.ndarray, follower: Any = None) -> np.ndarray:
+        """Where a follower's task frame is drawn [m] (default the first follower)."""
+        member = follower or (self.followers[0] if self.followers else self.team.leaders[0])
+        return self._visuals[self._index(member)].task_point_world(q)
+
+    def _targets(self, qs: Sequence[np.ndarray], t: float) -> dict[str, np.ndarray]:
+        return {f.name: _follower_target(self.team, f, qs, t) for f in self.followers}
+
+    def _result_frame(self, result: Any, k: int) -> Frame:
+        qs = [result.robot(name).q[k] for name in self.names]
+        targets = {f.name: np.array(result.robot(f.name).X_ref[k]) for f in self.followers}  # the reference is the target
+        return self._make_frame(float(result.t[k]), qs, None, None, {"targets": targets})
+
+    def display(self, q: Any, t: float = 0.0, trace: bool = True, *,  # type: ignore[override]
+                transforms: Mapping[str, np.ndarray] | None = None,
+                markers: Mapping[str, Sequence[float]] | None = None) -> None:
+        """Show every robot at its configuration in q (team order) at time t [s].
+
+        Args:
+            q: One configuration per member (team order).
+            t: [s] Time (the followers' targets depend on it).
+            trace: Extend the traces by this frame.
+            transforms: Scene path -> 4x4 transform of your own nodes.
+            markers: Marker name -> (x, y, z) [m].
+        """
+        qs = self._configurations(q)
+        self._show(self._make_frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}), trace)
+
+    def record(self, t: float, q: Any, *, transforms: Mapping[str, np.ndarray] | None = None,
+               markers: Mapping[str, Sequence[float]] | None = None) -> None:
+        """Keep a frame of the team (q in team order) for `save_html`; the targets are computed live."""
+        qs = self._configurations(q)
+        self._frames.append(self._make_frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}))
+
+    def show_result(self, result: Any, k: int) -> None:
+        """Show step k of a `Result` (the followers' targets from their logged references)."""
+        self._show(self._result_frame(result, k))
+
+    def play(self, result: Any, rate: float = 1.0, fps: float = 25.0) -> None:
         """Replay a `Result` at `rate` times real time, updating the scene at `fps` [1/s]."""
         if rate <= 0:
             return
-        stride = max(1, int(round(1.0 / (fps * result.dt))))
+        stride = max(1, round(1.0 / (fps * result.dt)))
         start = time.perf_counter()
         for k in range(0, len(result.t), stride):
             self.show_result(result, k)
@@ -292,75 +543,43 @@ class ContainmentViewer:
             if delay > 0:
                 time.sleep(delay)
 
-    def record(self, result, fps: float = 20.0) -> None:
-        """Load the whole run as a meshcat animation (transforms at `fps` frames per second)."""
-        from meshcat.animation import Animation
+    def record_result(self, result: Any, fps: float = 20.0) -> None:
+        """Replace the recording by a `Result` sampled at `fps` frames per second [1/s]."""
+        stride = max(1, round(1.0 / (fps * result.dt)))
+        steps = list(range(0, len(result.t), stride))
+        if steps[-1] != len(result.t) - 1:
+            steps.append(len(result.t) - 1)
+        self._frames = [self._result_frame(result, k) for k in steps]
 
-        stride = max(1, int(round(1.0 / (fps * result.dt))))
-        animation = Animation(default_framerate=fps)
-        for frame_index, k in enumerate(range(0, len(result.t), stride)):
-            qs = [log.q[k] for log in result.robots]
-            with animation.at_frame(self.vis, frame_index) as frame:
-                for viz, q in zip(self.visualizers, qs):
-                    viewer, viz.viewer = viz.viewer, frame
-                    try:
-                        viz.display(q)
-                    finally:
-                        viz.viewer = viewer
-                for path, T in self.scene_transforms(qs, float(result.t[k])).items():
-                    frame[path].set_transform(T)
-        g = self.g
-        for k, log in enumerate(result.robots):  # complete traces, static
-            member = self.team.members[k]
-            color = member_color(k, member is self.team.follower)
-            points = np.array([self.to_world(x) for x in log.X[::stride]])
-            self.vis[f"overlays/trace/{member.name}"].set_object(
-                g.Line(g.PointsGeometry(points.T), g.LineBasicMaterial(color=_hex(color))))
-        self.show_result(result, 0)
-        self.vis.set_animation(animation, play=False)
+    def write_html(self, result: Any, path: str | Path, fps: float = 20.0) -> int:
+        """Write a `Result` as one self-contained HTML animation that plays by itself, looping.
 
-    def write_html(self, result, path, fps: float = 20.0) -> int:
-        """Write one self-contained HTML file with the run as an animation; returns its size [bytes].
-        Written to a temporary file and renamed: the file is complete or absent."""
-        from pathlib import Path
+        Args:
+            result: The run.
+            path: The HTML file (written to a temporary name and renamed: complete or absent).
+            fps: [1/s] Frames per second of simulated time.
 
-        self.record(result, fps)
-        html = self.vis.static_html()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(f".{path.name}.partial-{os.getpid()}")
-        try:
-            partial.write_text(html)
-            partial.replace(path)
-        finally:
-            partial.unlink(missing_ok=True)
-        return len(html.encode())
-
-    def close(self) -> None:
-        """Disconnect and stop the server this viewer started (if any)."""
-        vis = getattr(self, "vis", None)
-        if vis is not None:
-            try:
-                vis.window.zmq_socket.close(linger=0)
-            except Exception:  # already closed
-                pass
-            self.vis = None
-        if self.server is not None:
-            self.server.stop()
-            self.server = None
-
-    def __enter__(self) -> "ContainmentViewer":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        Returns:
+            The file's size [bytes].
+        """
+        self.record_result(result, fps)
+        return self.save_html(path)
 
 
-def make_display_callback(viewer: ContainmentViewer, dt: float, fps: float = 25.0):
-    """An `on_step` callback for `simulate` that updates the viewer at `fps` of simulated time."""
-    stride = max(1, int(math.ceil(1.0 / (fps * dt))))
+def make_display_callback(viewer: ContainmentViewer, dt: float, fps: float = 25.0) -> Callable[[int, float, Any], None]:
+    """An `on_step` callback for `simulate` that updates the viewer at `fps` [1/s] of simulated time.
 
-    def on_step(k: int, t: float, result) -> None:
+    Args:
+        viewer: The viewer.
+        dt: [s] The simulation step.
+        fps: [1/s] Display updates per simulated second.
+
+    Returns:
+        on_step(k, t, result).
+    """
+    stride = max(1, math.ceil(1.0 / (fps * dt)))
+
+    def on_step(k: int, t: float, result: Any) -> None:
         if k % stride == 0:
             viewer.show_result(result, k)
 

@@ -1,4 +1,4 @@
-"""The meshcat viewer in a real browser (Debian's Chromium driven by Playwright).
+"""The team viewer in a real browser (Debian's Chromium driven by Playwright), and its server.
 
 Screenshots are kept under test-artifacts/ (the path is printed). Under CI=true these tests
 must run: a missing browser is a failure there, a skip elsewhere.
@@ -6,7 +6,6 @@ must run: a missing browser is a failure there, a skip elsewhere.
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -15,83 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import pytest
-from conftest import REPO
 
 from robot_containment import cli
 from robot_containment.scenario.loading import load_scenario
 from robot_containment.sim.loop import simulate
 from robot_containment.viz.viewer import ContainmentViewer, MeshcatServer
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARTIFACTS = REPO / "test-artifacts"
-FLAGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-
-SCENE_PATHS = """() => {
-  const out = {};
-  const walk = (node, path) => {
-    const obj = node.object;
-    let meshes = 0;
-    if (obj) obj.traverse(o => { if (o.isMesh || o.isLine) meshes += 1; });
-    out[path] = meshes;
-    for (const [k, c] of Object.entries(node.children)) walk(c, path + '/' + k);
-  };
-  walk(window.viewer.scene_tree, '');
-  return out;
-}"""
-
-# Position of a node in meshcat's (z-up) world: relative to the /meshcat root, whose three.js
-# parent turns z-up into three.js's y-up.
-WORLD_POSITION = """(path) => {
-  const find = (p) => { let n = window.viewer.scene_tree;
-    for (const part of p.split('/').filter(x => x)) n = n.children[part]; return n.object; };
-  const obj = find(path), root = find('/meshcat');
-  obj.updateWorldMatrix(true, false);
-  const m = root.matrixWorld.clone().invert().multiply(obj.matrixWorld).elements;
-  return [m[12], m[13], m[14]];
-}"""
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not os.path.exists(CHROMIUM):
-        if os.environ.get("CI") == "true":
-            pytest.fail("Chromium is not installed (apt-get install chromium); required under CI=true")
-        pytest.skip("Chromium is not installed (apt-get install chromium)")
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        if os.environ.get("CI") == "true":
-            pytest.fail("playwright is not installed; required under CI=true")
-        pytest.skip("playwright is not installed")
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        yield b
-        b.close()
-
-
-def _wait_for_scene(page, required, timeout=30.0):
-    """Poll the page's scene tree until every required path holds geometry."""
-    deadline = time.monotonic() + timeout
-    while True:
-        paths = page.evaluate("() => window.viewer ? 1 : 0") and page.evaluate(SCENE_PATHS)
-        if paths and all(paths.get(r, 0) > 0 for r in required):
-            page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
-            return paths
-        if time.monotonic() > deadline:
-            missing = [r for r in required if not paths or paths.get(r, 0) == 0]
-            raise AssertionError(f"scene not built within {timeout} s; missing {missing}")
-        time.sleep(0.2)
-
-
-def _screenshot(page, name):
-    ARTIFACTS.mkdir(exist_ok=True)
-    path = ARTIFACTS / name
-    page.screenshot(path=str(path))
-    print(f"screenshot: {path}")
-    assert path.stat().st_size > 10000
-    return path
+from .browser import WORLD_POSITION, paused_at, screenshot, wait_for_scene
 
 
 def _required_paths(team, links):
@@ -101,9 +30,10 @@ def _required_paths(team, links):
             if g.name.startswith("link_"):
                 req.append(f"/meshcat/robots/{member.name}/visuals/{g.name}")
         assert sum(1 for g in member.robot.visual_model.geometryObjects if g.name.startswith("link_")) == 2 * links[member.name]
-    req += [f"/meshcat/overlays/desired/{leader.name}" for leader in team.leaders]
-    req += [f"/meshcat/overlays/hull/edge_{i}" for i in range(3)]
-    req += ["/meshcat/overlays/target", "/meshcat/overlays/follower_tip"]
+    plane = team.follower.name  # the overlays are drawn in the follower's plane
+    req += [f"/meshcat/overlays/desired/{plane}/{leader.name}" for leader in team.leaders]
+    req += [f"/meshcat/overlays/hull/{plane}/edge_{i}" for i in range(3)]
+    req += [f"/meshcat/overlays/target/{plane}", f"/meshcat/overlays/tip/{plane}"]
     return req
 
 
@@ -125,10 +55,10 @@ def test_live_viewer_paper_sim(browser):
         page = browser.new_page(viewport={"width": 1100, "height": 800})
         page.goto(viewer.url)
         required = _required_paths(team, {"L1": 3, "L2": 3, "L3": 3, "F": 3})
-        paths = _wait_for_scene(page, required + [f"/meshcat/overlays/trace/{m.name}" for m in team.members])
+        paths = wait_for_scene(page, required + [f"/meshcat/overlays/trace/F/{m.name}" for m in team.members])
         assert all(paths[f"/meshcat/robots/{m.name}/visuals/link_{i}_0"] > 0 for m in team.members for i in (1, 2, 3))
         q_f = result.follower.q[500]
-        tip = np.array(page.evaluate(WORLD_POSITION, "/meshcat/overlays/follower_tip"))
+        tip = np.array(page.evaluate(WORLD_POSITION, "/meshcat/overlays/tip/F"))
         np.testing.assert_allclose(tip, viewer.follower_tip_world(q_f), atol=1e-6)
         expected_tip = pin.SE3.Identity()
         data = team.follower.robot.model.createData()
@@ -138,7 +68,7 @@ def test_live_viewer_paper_sim(browser):
         offset = viewer.offsets[-1]
         rod = np.array(page.evaluate(WORLD_POSITION, "/meshcat/robots/F/visuals/link_3_0"))
         np.testing.assert_allclose(rod, _geometry_world(team.follower, q_f, "link_3_0", offset), atol=1e-6)
-        _screenshot(page, "viewer-paper-sim-live.png")
+        screenshot(page, "viewer-paper-sim-live.png")
         page.close()
 
 
@@ -151,23 +81,22 @@ def test_recorded_html_paper_experiment(browser, tmp_path):
     team = load_scenario("paper-experiment").build_team()
     page = browser.new_page(viewport={"width": 1100, "height": 800})
     page.goto(html.as_uri())
-    _wait_for_scene(page, _required_paths(team, {"L1": 3, "L2": 3, "L3": 3, "F": 4}))
+    wait_for_scene(page, _required_paths(team, {"L1": 3, "L2": 3, "L3": 3, "F": 4}))
     frame_time = 1.5  # [s]; the animation runs at 20 frames/s of simulated time
-    page.evaluate("(t) => { const a = window.viewer.animator; a.play(); a.pause(); a.seek(t); }", frame_time)
-    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
-    k = int(round(frame_time / 1e-3))
+    paused_at(page, frame_time)
+    k = round(frame_time / 1e-3)
     q_f = traj["F_q"][k]
     member = team.follower
     data = member.robot.model.createData()
     pin.framesForwardKinematics(member.robot.model, data, q_f)
     expected = data.oMf[member.robot.model.getFrameId("tip")].translation
-    tip = np.array(page.evaluate(WORLD_POSITION, "/meshcat/overlays/follower_tip"))
+    tip = np.array(page.evaluate(WORLD_POSITION, "/meshcat/overlays/tip/F"))
     np.testing.assert_allclose(tip, expected, atol=1e-6)
     rod = np.array(page.evaluate(WORLD_POSITION, "/meshcat/robots/F/visuals/link_4_0"))
     np.testing.assert_allclose(rod, _geometry_world(member, q_f, "link_4_0", np.zeros(3)), atol=1e-6)
-    start = np.array(page.evaluate(WORLD_POSITION, "/meshcat/overlays/leader_point/L1"))
+    start = np.array(page.evaluate(WORLD_POSITION, "/meshcat/overlays/leader_point/F/L1"))
     assert np.linalg.norm(start - np.array([*traj["L1_X"][k], 0.0])) < 1e-6  # leaders drawn in the follower's plane
-    _screenshot(page, "viewer-paper-experiment-recorded.png")
+    screenshot(page, "viewer-paper-experiment-recorded.png")
     page.close()
 
 

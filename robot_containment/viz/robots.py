@@ -1,0 +1,204 @@
+"""One robot in a meshcat scene: its visuals (optionally in a role colour), placements and extent.
+
+Scene layout of a robot called <name>:
+    /robots/<name>                   translated by the robot's display offset (static)
+    /robots/<name>/visuals/<geom>    each visual geometry, placed at its Pinocchio placement
+
+Pinocchio's `MeshcatVisualizer` loads the visuals. It applies a colour to primitive shapes and
+STL/OBJ meshes, but a Collada (DAE) mesh keeps its own materials (meshcat 0.3.2 ignores the
+material sent with a `_meshfile_object`), so Panda, UR5 and Kinova arms would all look alike.
+When a colour is given, every mesh file is therefore sent as a `_meshfile_geometry` (the same
+triangles, merged) with one Phong material of that colour: leaders and followers are told
+apart by colour on meshed arms too. Without a colour the robot keeps its own materials.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ViewerError
+from ..model.robot import Robot
+from .palette import hex_color
+
+MESH_FORMATS = {".dae": "dae", ".stl": "stl", ".obj": "obj"}
+
+
+def _mesh_geometry_class() -> type:
+    """meshcat's `MeshGeometry`, lowered as `_meshfile_geometry` (geometry only, our material)."""
+    import meshcat.geometry as g
+
+    class MeshFileGeometry(g.MeshGeometry):
+        """A mesh file's triangles for a `set_object` with a material of our choice."""
+
+        def lower(self, object_data: Any) -> dict[str, Any]:
+            return {"type": "_meshfile_geometry", "uuid": self.uuid, "format": self.mesh_format,
+                    "data": self.contents}
+
+    return MeshFileGeometry
+
+
+def mesh_file_geometry(path: str | Path) -> Any:
+    """The geometry of a DAE, STL or OBJ file as a meshcat geometry without its own materials.
+
+    Args:
+        path: The mesh file.
+
+    Returns:
+        A meshcat geometry to pass to `set_object(geometry, material)`.
+
+    Raises:
+        ViewerError: The file's format is not DAE, STL or OBJ.
+    """
+    import meshcat.geometry as g
+
+    fmt = MESH_FORMATS.get(Path(path).suffix.lower())
+    if fmt is None:
+        raise ViewerError(f"mesh file {path} is not DAE, STL or OBJ; convert it to one of these", value=str(path))
+    loader = {"dae": g.DaeMeshGeometry, "stl": g.StlMeshGeometry, "obj": g.ObjMeshGeometry}[fmt]
+    loaded = loader.from_file(str(path))
+    return _mesh_geometry_class()(loaded.contents, loaded.mesh_format)
+
+
+def _visualizer_class() -> type:
+    from pinocchio.visualize import MeshcatVisualizer
+
+    class RoleColoredVisualizer(MeshcatVisualizer):  # type: ignore[misc]
+        """Pinocchio's loader, except that a colour also replaces a mesh file's own materials."""
+
+        def loadViewerGeometryObject(self, geometry_object: pin.GeometryObject, geometry_type: Any,
+                                     color: Sequence[float] | None = None) -> None:
+            path = geometry_object.meshPath
+            if color is None or Path(path).suffix.lower() not in MESH_FORMATS or not Path(path).is_file():
+                super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+                return
+            import meshcat.geometry as g
+
+            opacity = float(color[3]) if len(color) > 3 else 1.0
+            material = g.MeshPhongMaterial(color=hex_color(color), opacity=opacity, transparent=opacity < 1.0,
+                                           shininess=30.0)
+            node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
+            node.set_object(mesh_file_geometry(path), material)
+
+    return RoleColoredVisualizer
+
+
+class RobotVisual:
+    """A robot's visuals in one scene, where they are for a configuration, and how far they reach.
+
+    Attributes:
+        name: The robot's scene name (`/robots/<name>`).
+        robot: The `Robot`.
+        color: RGBA in [0, 1] of every visual, or None to keep the robot's own materials.
+        offset: [m] Display translation of the whole robot (world frame).
+        root: The scene path of the robot ("robots/<name>").
+    """
+
+    def __init__(self, name: str, robot: Robot, color: Sequence[float] | None = None,
+                 offset: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        """Prepare the visuals (nothing is sent until `load`).
+
+        Args:
+            name: The robot's scene name; must be a valid meshcat path segment (no '/').
+            robot: The robot; it must have been loaded with its geometry.
+            color: RGBA in [0, 1], or None for the robot's own materials.
+            offset: [m] Translation of the displayed robot.
+
+        Raises:
+            ViewerError: The robot has no visual model, or the name contains '/'.
+        """
+        if robot.visual_model is None:
+            raise ViewerError(f"robot '{name}' was loaded without geometry; load it with load_geometry=True",
+                              robot=name)
+        if not name or "/" in name:
+            raise ViewerError(f"robot name {name!r} cannot be a scene path segment; give a name without '/'",
+                              robot=name, key="names", value=name)
+        self.name, self.robot = name, robot
+        self.color = None if color is None else tuple(float(c) for c in color)
+        self.offset = np.asarray(offset, dtype=float).reshape(3)
+        self.root = f"robots/{name}"
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._geometry = robot.visual_model
+        self._geometry_data = pin.GeometryData(self._geometry)
+        self._paths = [f"{self.root}/visuals/{go.name}" for go in self._geometry.geometryObjects]
+        self._scales = [np.diag([*go.meshScale, 1.0]) for go in self._geometry.geometryObjects]
+        self._corners = [self._local_corners(go) for go in self._geometry.geometryObjects]
+
+    @staticmethod
+    def _local_corners(geometry_object: pin.GeometryObject) -> np.ndarray:
+        """The 8 corners of the geometry's local bounding box [m] (its origin if it has none)."""
+        try:
+            geometry = geometry_object.geometry
+            geometry.computeLocalAABB()
+            lower, upper = np.array(geometry.aabb_local.min_), np.array(geometry.aabb_local.max_)
+        except (AttributeError, RuntimeError):
+            return np.zeros((1, 3))
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
+            return np.zeros((1, 3))
+        return np.array([[(lower, upper)[i][0], (lower, upper)[j][1], (lower, upper)[k][2]]
+                         for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+
+    @property
+    def paths(self) -> list[str]:
+        """The scene paths of the visuals, in the visual model's order."""
+        return list(self._paths)
+
+    def load(self, vis: Any) -> None:
+        """Send the visuals to the scene and place the robot at its offset.
+
+        Args:
+            vis: The `meshcat.Visualizer`.
+        """
+        viz = _visualizer_class()(self._model, None, self._geometry)
+        viz.initViewer(viewer=vis)
+        viz.loadViewerModel(rootNodeName=self.root, visual_color=None if self.color is None else list(self.color))
+        T = np.eye(4)
+        T[:3, 3] = self.offset
+        vis[self.root].set_transform(T)
+
+    def placements(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Each visual's transform in the robot's node (4x4, mesh scale included) at q.
+
+        Args:
+            q: The configuration (size nq).
+
+        Returns:
+            Scene path -> 4x4 homogeneous transform.
+
+        Raises:
+            StateError: q has the wrong size or non-finite entries.
+        """
+        q = np.asarray(q, dtype=float)
+        self.robot.check_state(q)
+        pin.forwardKinematics(self._model, self._data, q)
+        pin.updateGeometryPlacements(self._model, self._data, self._geometry, self._geometry_data)
+        return {path: self._geometry_data.oMg[i].homogeneous @ scale
+                for i, (path, scale) in enumerate(zip(self._paths, self._scales))}
+
+    def world_points(self, qs: Iterable[np.ndarray]) -> np.ndarray:
+        """Corners of every visual's bounding box in the world (offset included) over configurations.
+
+        Args:
+            qs: Configurations.
+
+        Returns:
+            (N, 3) points [m]; their bounding box encloses the displayed robot at every q.
+        """
+        points = []
+        for q in qs:
+            self.placements(q)
+            for i, corners in enumerate(self._corners):
+                M = self._geometry_data.oMg[i]
+                points.append(corners @ M.rotation.T + M.translation + self.offset)
+        return np.vstack(points) if points else np.zeros((0, 3))
+
+    def task_point_world(self, q: np.ndarray) -> np.ndarray:
+        """Where the first task frame is drawn [m]: its Pinocchio placement plus the display offset."""
+        data = self._model.createData()
+        pin.framesForwardKinematics(self._model, data, np.asarray(q, dtype=float))
+        return data.oMf[self.robot.frame_ids[0]].translation + self.offset
