@@ -7,9 +7,12 @@ Scene layout of a robot called <name>:
 Pinocchio's `MeshcatVisualizer` loads the visuals. It applies a colour to primitive shapes and
 STL/OBJ meshes, but a Collada (DAE) mesh keeps its own materials (meshcat 0.3.2 ignores the
 material sent with a `_meshfile_object`), so Panda, UR5 and Kinova arms would all look alike.
-When a colour is given, every mesh file is therefore sent as a `_meshfile_geometry` (the same
-triangles, merged) with one Phong material of that colour: leaders and followers are told
-apart by colour on meshed arms too. Without a colour the robot keeps its own materials.
+When a colour is given, every mesh is therefore sent as its triangles with one Phong material of
+that colour: leaders and followers are told apart by colour on meshed arms too. The triangles
+are the ones Pinocchio already loaded (coal's BVH, mesh scale applied), sent as binary arrays:
+a quarter of the DAE text for the Panda (2.5 MB instead of 10.6 MB) and no XML for the browser
+to parse. A mesh without loaded triangles is sent as the file's geometry (`_meshfile_geometry`).
+Without a colour the robot keeps its own materials (Pinocchio's loader, unchanged).
 """
 
 from __future__ import annotations
@@ -64,6 +67,32 @@ def mesh_file_geometry(path: str | Path) -> Any:
     return _mesh_geometry_class()(loaded.contents, loaded.mesh_format)
 
 
+def has_loaded_triangles(geometry_object: pin.GeometryObject) -> bool:
+    """Whether Pinocchio loaded triangles for this visual (a mesh as coal's BVH, not a primitive)."""
+    geometry = geometry_object.geometry
+    return bool(getattr(geometry, "num_tris", 0)) and hasattr(geometry, "tri_indices") and hasattr(geometry, "vertices")
+
+
+def loaded_triangles(geometry_object: pin.GeometryObject) -> tuple[np.ndarray, np.ndarray] | None:
+    """The triangles Pinocchio loaded for a mesh (vertices [m], scale applied; faces), or None.
+
+    Args:
+        geometry_object: A visual geometry.
+
+    Returns:
+        (vertices (N, 3) float32, faces (M, 3) uint32), or None for primitives and empty meshes.
+    """
+    if not has_loaded_triangles(geometry_object):
+        return None
+    geometry = geometry_object.geometry
+    count = geometry.num_tris
+    faces = np.empty((count, 3), dtype=np.uint32)
+    for k in range(count):
+        triangle = geometry.tri_indices(k)
+        faces[k] = (triangle[0], triangle[1], triangle[2])
+    return np.asarray(geometry.vertices(), dtype=np.float32), faces
+
+
 def _visualizer_class() -> type:
     from pinocchio.visualize import MeshcatVisualizer
 
@@ -73,7 +102,9 @@ def _visualizer_class() -> type:
         def loadViewerGeometryObject(self, geometry_object: pin.GeometryObject, geometry_type: Any,
                                      color: Sequence[float] | None = None) -> None:
             path = geometry_object.meshPath
-            if color is None or Path(path).suffix.lower() not in MESH_FORMATS or not Path(path).is_file():
+            mesh_file = Path(path).suffix.lower() in MESH_FORMATS and Path(path).is_file()
+            triangles = loaded_triangles(geometry_object) if color is not None else None
+            if color is None or (triangles is None and not mesh_file):
                 super().loadViewerGeometryObject(geometry_object, geometry_type, color)
                 return
             import meshcat.geometry as g
@@ -82,7 +113,8 @@ def _visualizer_class() -> type:
             material = g.MeshPhongMaterial(color=hex_color(color), opacity=opacity, transparent=opacity < 1.0,
                                            shininess=30.0)
             node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
-            node.set_object(mesh_file_geometry(path), material)
+            geometry = g.TriangularMeshGeometry(*triangles) if triangles is not None else mesh_file_geometry(path)
+            node.set_object(geometry, material)
 
     return RoleColoredVisualizer
 
@@ -126,7 +158,9 @@ class RobotVisual:
         self._geometry = robot.visual_model
         self._geometry_data = pin.GeometryData(self._geometry)
         self._paths = [f"{self.root}/visuals/{go.name}" for go in self._geometry.geometryObjects]
-        self._scales = [np.diag([*go.meshScale, 1.0]) for go in self._geometry.geometryObjects]
+        # the mesh scale goes into the transform, except for triangles sent already scaled
+        self._scales = [np.eye(4) if self.color is not None and has_loaded_triangles(go)
+                        else np.diag([*go.meshScale, 1.0]) for go in self._geometry.geometryObjects]
         self._corners = [self._local_corners(go) for go in self._geometry.geometryObjects]
 
     @staticmethod

@@ -34,7 +34,7 @@ from typing import Any, Self
 import numpy as np
 
 from ..errors import ConfigurationError, StateError, ViewerError
-from ..model.robot import Robot
+from ..model.robot import AXIS_INDEX, Robot
 from .camera import DEFAULT_DIRECTION, CameraView, direction_for_axes, frame_points
 from .overlays import (
     FollowerOverlay,
@@ -81,7 +81,7 @@ class Viewer:
                  names: Sequence[str] | None = None,
                  colors: Sequence[Sequence[float] | str | int | None] | None = None,
                  roles: Sequence[str] | None = None, offsets: Sequence[Sequence[float]] | None = None,
-                 overlays: Sequence[Overlay] = (), camera_direction: Sequence[float] = DEFAULT_DIRECTION,
+                 overlays: Sequence[Overlay] = (), camera_direction: Sequence[float] | None = None,
                  fill: float = 0.85) -> None:
         """Connect to (or start) a meshcat server and load the robots.
 
@@ -95,7 +95,9 @@ class Viewer:
                 Without colors and roles every robot keeps its own materials.
             offsets: [m] A display translation per robot (e.g. to put arms side by side).
             overlays: `Overlay`s drawn with the robots.
-            camera_direction: From the robots towards the eye (world frame, z up).
+            camera_direction: From the robots towards the eye (world frame, z up); None: along
+                the normal of the robots' task plane when they share one (x-z, x-y, y-z),
+                else from the front right and above.
             fill: Fraction of the view the robots span (their links' bounding boxes), in (0, 1].
 
         Raises:
@@ -117,6 +119,9 @@ class Viewer:
         if len(offsets) != count or any(o.shape != (3,) or not np.all(np.isfinite(o)) for o in offsets):
             raise ConfigurationError(f"offsets: give one finite (x, y, z) [m] per robot ({count})", key="offsets")
         self.offsets = offsets
+        if camera_direction is None:
+            planes = {tuple(sorted(AXIS_INDEX[a] for a in r.task_axes)) for r in self.robots}
+            camera_direction = direction_for_axes(planes.pop()) if len(planes) == 1 else DEFAULT_DIRECTION
         self.camera_direction, self.fill = tuple(float(c) for c in camera_direction), float(fill)
         self._visuals = [RobotVisual(n, r, c, o) for n, r, c, o in zip(self.names, self.robots, rgba, offsets)]
         self.server: MeshcatServer | None = None
@@ -261,7 +266,15 @@ class Viewer:
         task = [r.task_position(x) for r, x in zip(self.robots, qs)] if self._overlays else []
         return Frame(float(t), qs, task, extra, data or {})
 
-    def _transforms(self, frame: Frame) -> dict[str, np.ndarray]:
+    def transforms(self, frame: Frame) -> dict[str, np.ndarray]:
+        """Every moving node's transform at a frame: the robots' visuals, the overlays, your nodes.
+
+        Args:
+            frame: A frame (see `frames`).
+
+        Returns:
+            Scene path -> 4x4 transform (what `display` sends and the animation keys hold).
+        """
         out: dict[str, np.ndarray] = {}
         for visual, q in zip(self._visuals, frame.qs):
             out.update(visual.placements(q))
@@ -272,8 +285,8 @@ class Viewer:
 
     def _show(self, frame: Frame, update_overlays: bool = True) -> None:
         if self.camera is None:
-            self.frame_camera(frame.qs, self._marker_points([frame]))
-        for path, T in self._transforms(frame).items():
+            self.frame_camera([frame.qs], self._marker_points([frame]))
+        for path, T in self.transforms(frame).items():
             self.vis[path].set_transform(T)
         if update_overlays:
             for overlay in self._overlays:
@@ -377,7 +390,7 @@ class Viewer:
         for overlay in self._overlays:
             overlay.finish(self.vis, frames)
         self._show(frames[0], update_overlays=False)
-        animation = build_animation(frames, self._transforms)
+        animation = build_animation(frames, self.transforms)
         self.vis.set_animation(animation, play=True, repetitions=math.inf if loop else 1)
         return write_atomic(path, self.vis.static_html())
 
@@ -501,7 +514,8 @@ class ContainmentViewer(Viewer):
     def _targets(self, qs: Sequence[np.ndarray], t: float) -> dict[str, np.ndarray]:
         return {f.name: _follower_target(self.team, f, qs, t) for f in self.followers}
 
-    def _result_frame(self, result: Any, k: int) -> Frame:
+    def result_frame(self, result: Any, k: int) -> Frame:
+        """Step k of a `Result` as a frame; each follower's target is its logged reference X_ref[k]."""
         qs = [result.robot(name).q[k] for name in self.names]
         targets = {f.name: np.array(result.robot(f.name).X_ref[k]) for f in self.followers}  # the reference is the target
         return self._make_frame(float(result.t[k]), qs, None, None, {"targets": targets})
@@ -529,7 +543,7 @@ class ContainmentViewer(Viewer):
 
     def show_result(self, result: Any, k: int) -> None:
         """Show step k of a `Result` (the followers' targets from their logged references)."""
-        self._show(self._result_frame(result, k))
+        self._show(self.result_frame(result, k))
 
     def play(self, result: Any, rate: float = 1.0, fps: float = 25.0) -> None:
         """Replay a `Result` at `rate` times real time, updating the scene at `fps` [1/s]."""
@@ -549,7 +563,7 @@ class ContainmentViewer(Viewer):
         steps = list(range(0, len(result.t), stride))
         if steps[-1] != len(result.t) - 1:
             steps.append(len(result.t) - 1)
-        self._frames = [self._result_frame(result, k) for k in steps]
+        self._frames = [self.result_frame(result, k) for k in steps]
 
     def write_html(self, result: Any, path: str | Path, fps: float = 20.0) -> int:
         """Write a `Result` as one self-contained HTML animation that plays by itself, looping.
