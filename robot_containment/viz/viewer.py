@@ -33,7 +33,7 @@ from typing import Any, Self
 
 import numpy as np
 
-from ..errors import ConfigurationError, StateError, ViewerError
+from ..errors import ConfigurationError, OutputError, StateError, ViewerError
 from ..model.robot import AXIS_INDEX, Robot
 from .camera import DEFAULT_DIRECTION, CameraView, direction_for_axes, frame_points
 from .overlays import (
@@ -104,11 +104,22 @@ class Viewer:
             ViewerError: No server can be started or reached, or a robot has no geometry.
             ConfigurationError: names, colors, roles or offsets do not match the robots.
         """
-        self.robots = [robots] if isinstance(robots, Robot) else list(robots)
+        try:
+            self.robots = [robots] if isinstance(robots, Robot) else list(robots)
+        except TypeError:
+            self.robots = []
         if not self.robots or not all(isinstance(r, Robot) for r in self.robots):
-            raise ConfigurationError("give a Robot or a non-empty list of Robots to show", key="robots")
+            hint = "; for a team use ContainmentViewer(team)" if hasattr(robots, "members") else ""
+            raise ConfigurationError(f"give a Robot or a non-empty list of Robots to show, not {type(robots).__name__}"
+                                     f"{hint}", key="robots")
         count = len(self.robots)
-        self.names = _unique_names([r.name for r in self.robots] if names is None else list(names))
+        if names is None:
+            self.names = _unique_names([r.name for r in self.robots])
+        else:
+            self.names = [str(n) for n in names]
+            if len(set(self.names)) != len(self.names):
+                raise ConfigurationError(f"names {self.names} must be unique (they are scene paths)", key="names",
+                                         value=self.names)
         if len(self.names) != count:
             raise ConfigurationError(f"names: {len(self.names)} given for {count} robots", key="names",
                                      value=self.names)
@@ -179,7 +190,7 @@ class Viewer:
 
     def add_overlay(self, overlay: Overlay) -> None:
         """Draw an `Overlay` with the robots from now on (its objects are sent now)."""
-        overlay.create(self.vis)
+        overlay.create(self._scene())
         self._overlays.append(overlay)
         points = overlay.world_points()
         if len(points):
@@ -207,7 +218,7 @@ class Viewer:
                                      key="name", value=name)
         rgba = as_rgba(color, key="color")
         path = f"markers/{name}"
-        self.vis[path].set_object(g.Sphere(float(radius)), g.MeshLambertMaterial(
+        self._scene()[path].set_object(g.Sphere(float(radius)), g.MeshLambertMaterial(
             color=hex_color(rgba), opacity=rgba[3], transparent=rgba[3] < 1.0))
         self._markers[name] = path
         return path
@@ -228,7 +239,7 @@ class Viewer:
             raise ConfigurationError(f"path {name!r}: give an (N >= 2, 3) array of finite points [m], got shape "
                                      f"{points.shape}", key="points")
         path = f"paths/{name}"
-        self.vis[path].set_object(g.Line(g.PointsGeometry(points.T),
+        self._scene()[path].set_object(g.Line(g.PointsGeometry(points.T),
                                          g.LineBasicMaterial(color=hex_color(as_rgba(color, key="color")))))
         self._static_points.append(points)
         return path
@@ -247,9 +258,11 @@ class Viewer:
                                  key="q")
             qs = [np.asarray(x, dtype=float) for x in q]
         for robot, name, x in zip(self.robots, self.names, qs):
-            if x.shape != (robot.model.nq,) or not np.all(np.isfinite(x)):
-                raise StateError(f"robot '{name}': q has shape {x.shape}, expected ({robot.model.nq},) finite "
-                                 f"values (joints {robot.joint_names})", robot=name, key="q", value=x.shape)
+            if x.shape != (robot.model.nq,):
+                raise StateError(f"robot '{name}': q has shape {x.shape}, expected ({robot.model.nq},) "
+                                 f"(joints {robot.joint_names})", robot=name, key="q", value=x.shape)
+            if not np.all(np.isfinite(x)):
+                raise StateError(f"robot '{name}': q has non-finite entries {x}", robot=name, key="q", value=x)
         return qs
 
     def _make_frame(self, t: float, q: Any, transforms: Mapping[str, np.ndarray] | None,
@@ -262,7 +275,11 @@ class Viewer:
             if name not in self._markers:
                 raise ConfigurationError(f"marker {name!r} does not exist; add it first with add_marker({name!r}); "
                                          f"markers: {sorted(self._markers)}", key="markers", value=name)
-            extra[self._markers[name]] = translation(np.asarray(p, dtype=float).reshape(3))
+            position = np.asarray(p, dtype=float)
+            if position.shape != (3,) or not np.all(np.isfinite(position)):
+                raise ConfigurationError(f"marker {name!r}: give its position as 3 finite numbers (x, y, z) [m], got "
+                                         f"{p!r}", key="markers", value=name)
+            extra[self._markers[name]] = translation(position)
         task = [r.task_position(x) for r, x in zip(self.robots, qs)] if self._overlays else []
         return Frame(float(t), qs, task, extra, data or {})
 
@@ -283,7 +300,14 @@ class Viewer:
         out.update(frame.transforms)
         return out
 
+    def _scene(self) -> Any:
+        """The live scene, or a ViewerError once the viewer is closed."""
+        if self.vis is None:
+            raise ViewerError("this viewer is closed; create a new Viewer to show or save more", key="viewer")
+        return self.vis
+
     def _show(self, frame: Frame, update_overlays: bool = True) -> None:
+        self._scene()
         if self.camera is None:
             self.frame_camera([frame.qs], self._marker_points([frame]))
         for path, T in self.transforms(frame).items():
@@ -359,7 +383,7 @@ class Viewer:
         if points is not None and len(points):
             world.append(np.asarray(points, dtype=float).reshape(-1, 3))
         self.camera = frame_points(np.vstack(world), self.camera_direction, self.fill)
-        self.camera.apply(self.vis)
+        self.camera.apply(self._scene())
         return self.camera
 
     def save_html(self, path: str | Path, *, fps: float | None = None, loop: bool = True) -> int:
@@ -379,8 +403,13 @@ class Viewer:
 
         Raises:
             ConfigurationError: Nothing was recorded.
-            OutputError: The file cannot be written.
+            OutputError: The file cannot be written (or `path` is a folder).
+            ViewerError: The viewer is closed.
         """
+        self._scene()
+        if Path(path).is_dir():
+            raise OutputError(f"{path} is a folder; give the HTML file's path, e.g. {Path(path) / 'run.html'}",
+                              key="path", value=str(path))
         frames = thin(self._frames, fps)
         if not frames:
             raise ConfigurationError("nothing recorded: call record(t, q) in your loop before save_html", key="frames")

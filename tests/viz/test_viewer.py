@@ -164,19 +164,22 @@ def test_live_cli_viewer_cleans_up(tmp_path):
 
 
 def _meshcat_servers():
+    """Our meshcat servers still alive: those started by this process (others' runs do not count)."""
     pids = set()
+    mine = f"--parent\0{os.getpid()}\0".encode()
     for proc in Path("/proc").iterdir():
         if proc.name.isdigit():
             try:
-                cmd = (proc / "cmdline").read_bytes()
+                cmd = (proc / "cmdline").read_bytes() + b"\0"
+                alive = "zombie" not in (proc / "status").read_text()
             except OSError:
                 continue
-            if b"robot_containment.viz.server" in cmd and "zombie" not in (proc / "status").read_text():
+            if b"robot_containment.viz.server" in cmd and mine in cmd and alive:
                 pids.add(int(proc.name))
     return pids
 
 
 def test_no_server_left_behind():
-    """Runs last in this module: every server started above is gone."""
+    """Runs last in this module: every server this process started above is gone."""
     time.sleep(0.5)
     assert _meshcat_servers() == set()
