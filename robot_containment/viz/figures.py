@@ -28,7 +28,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..analysis.metrics import HULL_TOLERANCE, hull_distance, hull_edges, hull_polygon
-from ..sim.loop import Result, RobotLog
+from ..sim.result import Result, RobotLog
 from .palette import member_color
 
 HULL_TIMES = (0.0, 2.0, 5.0, 10.0, 20.0)  # [s] instants of the hull snapshots

@@ -30,10 +30,9 @@ from typing import Any
 import numpy as np
 
 from ..analysis.metrics import hull_edges
+from ..model.task_map import AXIS_INDEX
 from .palette import HULL_COLOR, TARGET_COLOR, hex_color
 from .recording import Frame
-
-AXIS = {"x": 0, "y": 1, "z": 2}
 
 
 def translation(p: Sequence[float]) -> np.ndarray:
@@ -79,9 +78,15 @@ class TaskPlane:
     base: tuple[float, float, float]
 
     @classmethod
-    def of(cls, name: str, task_axes: str, base: Sequence[float]) -> TaskPlane:
-        """The plane of a robot with task axes such as "xz" through its task point `base` [m]."""
-        return cls(name, tuple(AXIS[a] for a in task_axes), tuple(float(b) for b in base))  # type: ignore[arg-type]
+    def of(cls, name: str, axes: str | Sequence[int], base: Sequence[float]) -> TaskPlane:
+        """The plane of task axes such as "xz" (or world axis indices) through the point `base` [m]."""
+        index = tuple(AXIS_INDEX[a] for a in axes) if isinstance(axes, str) else tuple(int(a) for a in axes)
+        return cls(name, index, tuple(float(b) for b in base))  # type: ignore[arg-type]
+
+    @classmethod
+    def for_robot(cls, name: str, robot: Any, base: Sequence[float]) -> TaskPlane:
+        """The plane of a robot's task (its task map's axes) through the point `base` [m]."""
+        return cls.of(name, robot.task.axis_index, base)
 
     @property
     def key(self) -> tuple[tuple[int, ...], tuple[float, ...]]:

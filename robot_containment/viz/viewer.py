@@ -34,7 +34,7 @@ from typing import Any, Self
 import numpy as np
 
 from ..errors import ConfigurationError, OutputError, StateError, ViewerError
-from ..model.robot import AXIS_INDEX, Robot
+from ..model.robot import Robot
 from .camera import DEFAULT_DIRECTION, CameraView, direction_for_axes, frame_points
 from .overlays import (
     FollowerOverlay,
@@ -131,7 +131,7 @@ class Viewer:
             raise ConfigurationError(f"offsets: give one finite (x, y, z) [m] per robot ({count})", key="offsets")
         self.offsets = offsets
         if camera_direction is None:
-            planes = {tuple(sorted(AXIS_INDEX[a] for a in r.task_axes)) for r in self.robots}
+            planes = {tuple(sorted(r.task.axis_index)) for r in self.robots}
             camera_direction = direction_for_axes(planes.pop()) if len(planes) == 1 else DEFAULT_DIRECTION
         self.camera_direction, self.fill = tuple(float(c) for c in camera_direction), float(fill)
         self._visuals = [RobotVisual(n, r, c, o) for n, r, c, o in zip(self.names, self.robots, rgba, offsets)]
@@ -465,12 +465,15 @@ def _roles(team: Any) -> list[str]:
 def _follower_target(team: Any, follower: Any, qs: Sequence[np.ndarray], t: float) -> np.ndarray:
     """A follower's target point (task coordinates) at t for the configurations qs (team order).
 
-    Today's team: sum_z a_z(t) X_Lz, the weights times the leaders' actual task points
-    (SPEC section 2). The one place to re-point at the graph team's reference.
+    X_ref,i = sum_j a_ij(t) X_j of its neighbours' *actual* task points (SPEC section 2; the graph
+    team's `reference_point`); a team without it (one follower over the leaders) gives
+    sum_z a_z(t) X_Lz. The one place the viewer asks the team for a target.
     """
-    index = {id(m): k for k, m in enumerate(team.members)}
-    points = np.array([leader.robot.task_position(qs[index[id(leader)]]) for leader in team.leaders])
-    return follower.weights.sample(t)[0] @ points
+    points = {m.name: m.robot.task_position(q) for m, q in zip(team.members, qs)}
+    reference_point = getattr(team, "reference_point", None)
+    if reference_point is not None:
+        return np.asarray(reference_point(follower.name, points, t), dtype=float)
+    return follower.weights.sample(t)[0] @ np.array([points[leader.name] for leader in team.leaders])
 
 
 class ContainmentViewer(Viewer):
@@ -508,7 +511,7 @@ class ContainmentViewer(Viewer):
         anchors = self.followers or list(team.leaders[:1])
         for member in anchors:
             k = self._index(member)
-            plane = TaskPlane.of(member.name, member.robot.task_axes, self._visuals[k].task_point_world(member.q0))
+            plane = TaskPlane.for_robot(member.name, member.robot, self._visuals[k].task_point_world(member.q0))
             if plane.key not in followers_of:
                 followers_of[plane.key] = []
                 self.planes.append(plane)
@@ -544,7 +547,7 @@ class ContainmentViewer(Viewer):
         return {f.name: _follower_target(self.team, f, qs, t) for f in self.followers}
 
     def result_frame(self, result: Any, k: int) -> Frame:
-        """Step k of a `Result` as a frame; each follower's target is its logged reference X_ref[k]."""
+        """Logged row k of a `Result` as a frame; each follower's target is its logged reference X_ref[k]."""
         qs = [result.robot(name).q[k] for name in self.names]
         targets = {f.name: np.array(result.robot(f.name).X_ref[k]) for f in self.followers}  # the reference is the target
         return self._make_frame(float(result.t[k]), qs, None, None, {"targets": targets})
@@ -571,14 +574,14 @@ class ContainmentViewer(Viewer):
         self._frames.append(self._make_frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}))
 
     def show_result(self, result: Any, k: int) -> None:
-        """Show step k of a `Result` (the followers' targets from their logged references)."""
+        """Show logged row k of a `Result` (the followers' targets from their logged references)."""
         self._show(self.result_frame(result, k))
 
     def play(self, result: Any, rate: float = 1.0, fps: float = 25.0) -> None:
         """Replay a `Result` at `rate` times real time, updating the scene at `fps` [1/s]."""
         if rate <= 0:
             return
-        stride = max(1, round(1.0 / (fps * result.dt)))
+        stride = max(1, round(1.0 / (fps * _row_period(result))))
         start = time.perf_counter()
         for k in range(0, len(result.t), stride):
             self.show_result(result, k)
@@ -588,7 +591,7 @@ class ContainmentViewer(Viewer):
 
     def record_result(self, result: Any, fps: float = 20.0) -> None:
         """Replace the recording by a `Result` sampled at `fps` frames per second [1/s]."""
-        stride = max(1, round(1.0 / (fps * result.dt)))
+        stride = max(1, round(1.0 / (fps * _row_period(result))))
         steps = list(range(0, len(result.t), stride))
         if steps[-1] != len(result.t) - 1:
             steps.append(len(result.t) - 1)
@@ -609,12 +612,17 @@ class ContainmentViewer(Viewer):
         return self.save_html(path)
 
 
+def _row_period(result: Any) -> float:
+    """[s] Time between logged rows of a `Result` (dt times its log_every)."""
+    return float(result.t[1] - result.t[0]) if len(result.t) > 1 else float(result.dt)
+
+
 def make_display_callback(viewer: ContainmentViewer, dt: float, fps: float = 25.0) -> Callable[[int, float, Any], None]:
     """An `on_step` callback for `simulate` that updates the viewer at `fps` [1/s] of simulated time.
 
     Args:
         viewer: The viewer.
-        dt: [s] The simulation step.
+        dt: [s] The simulation step (on_step's k counts steps; the result's row is k // log_every).
         fps: [1/s] Display updates per simulated second.
 
     Returns:
@@ -624,6 +632,6 @@ def make_display_callback(viewer: ContainmentViewer, dt: float, fps: float = 25.
 
     def on_step(k: int, t: float, result: Any) -> None:
         if k % stride == 0:
-            viewer.show_result(result, k)
+            viewer.show_result(result, k // getattr(result, "log_every", 1))  # step k is logged in this row
 
     return on_step

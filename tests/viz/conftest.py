@@ -3,7 +3,7 @@ import shutil
 
 import pytest
 
-from .browser import FLAGS
+from meshcat_page import FLAGS
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 

@@ -1,12 +1,14 @@
 """Figures read back against oracles: scipy's convex hulls, a QP hull distance, the logged data."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 from scipy.spatial import ConvexHull
 
 from robot_containment.analysis.metrics import hull_distance
-from robot_containment.sim.loop import Result, RobotLog
+from robot_containment.sim.result import Result, RobotLog
 from robot_containment.viz.figures import (
     PROJECTIONS,
     hull_distance_figure,
@@ -24,14 +26,14 @@ T_END, DT = 6.0, 0.02
 
 def _log(name, role, X, rng, dof=3):
     rows = len(X)
-    zeros = np.zeros(rows)
-    return RobotLog(
+    given = dict(  # noqa: C408
         name=name, role=role, torque_limit=np.full(dof, 2.0), lower_limit=-np.ones(dof), upper_limit=np.ones(dof),
         q=rng.normal(size=(rows, dof)), qd=np.zeros((rows, dof)), X=X, X_ref=X + 0.01, e=0.01 * np.ones_like(X),
         edot=np.zeros_like(X), tau_cmd=rng.normal(size=(rows, dof)), tau_applied=rng.normal(size=(rows, dof)),
-        kinetic_storage=zeros, potential_storage=zeros, storage_integral=zeros, dissipation_integral=zeros,
-        upsilon=zeros, manipulability=zeros + 1.0, damping=zeros,
     )
+    # every other logged signal (storage terms, status, ...) is not drawn by these figures: zeros
+    rest = {f.name: np.zeros(rows) for f in dataclasses.fields(RobotLog) if f.name not in given}
+    return RobotLog(**given, **rest)
 
 
 def synthetic_result(rng, dim=3, leaders=5, followers=2):

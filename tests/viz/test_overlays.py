@@ -1,16 +1,11 @@
 """Overlay geometry (segments, planes, hull edges) and the team layer with several followers."""
 
-import dataclasses
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
 from robot_containment.analysis.metrics import hull_edges
 from robot_containment.scenario.loading import load_scenario
 from robot_containment.sim.loop import simulate
-from robot_containment.team.graph import Follower
-from robot_containment.team.weights import ConstantWeights
 from robot_containment.viz.overlays import LeaderDrawing, LeaderOverlay, TaskPlane, segment_transform
 from robot_containment.viz.recording import Frame
 from robot_containment.viz.viewer import ContainmentViewer, _follower_target
@@ -67,46 +62,44 @@ def test_leader_overlay_draws_the_hull_edges(points):
 
 
 @pytest.fixture(scope="module")
-def graph_team():
-    """paper-sim's team with a second follower F2 (a graph team: `followers`, no `follower`)."""
-    team = load_scenario("paper-sim").build_team()
-    f = team.follower
-    f2 = Follower("F2", f.controller, q0=f.q0 + np.array([0.2, -0.3, 0.1]), weights=ConstantWeights([0.2, 0.3, 0.5]))
-    graph = SimpleNamespace(members=[*team.leaders, f, f2], leaders=list(team.leaders), followers=[f, f2])
-    result = simulate(team, 0.2, 1e-3)
-    log = result.robot("F")
-    f2_log = dataclasses.replace(log, name="F2", X_ref=log.X_ref + np.array([0.01, -0.02]),
-                                 q=log.q + np.array([0.2, -0.3, 0.1]))
-    result = dataclasses.replace(result, robots=[*result.robots, f2_log])
-    return graph, result
+def graph_run():
+    """graph-sim: the paper-sim leaders, F1 <- {L1, L2}, F2 <- {F1, L3}, F3 <- {F1, F2, L1}."""
+    team = load_scenario("graph-sim").build_team()
+    return team, simulate(team, 0.2, 1e-3)
 
 
-def test_one_target_and_one_tip_per_follower_each_in_its_own_plane(graph_team):
-    team, result = graph_team
+GRAPH = {"F1": {"L1": 0.5, "L2": 0.5}, "F2": {"F1": 0.5, "L3": 0.5}, "F3": {"F1": 0.3, "F2": 0.3, "L1": 0.4}}
+
+
+def test_one_target_and_one_tip_per_follower_each_in_its_own_plane(graph_run):
+    team, result = graph_run
     with ContainmentViewer(team, side_by_side=0.5, duration=1.0) as viewer:
-        assert [p.name for p in viewer.planes] == ["F", "F2"]
-        assert [p.base[1] for p in viewer.planes] == [1.5, 2.0]  # members 3 and 4, 0.5 m apart
+        assert [p.name for p in viewer.planes] == ["F1", "F2", "F3"]
+        assert [p.base[1] for p in viewer.planes] == [1.5, 2.0, 2.5]  # members 3, 4, 5, 0.5 m apart
         viewer.record_result(result, fps=25.0)
         frames = viewer.frames
         assert [round(f.t, 6) for f in frames] == [0.0, 0.04, 0.08, 0.12, 0.16, 0.2]
-        f2 = team.followers[1].robot
+        arm = team.followers[0].robot
         for frame in frames:
             k = round(frame.t / result.dt)
             transforms = viewer.transforms(frame)
-            for plane, name in zip(viewer.planes, ("F", "F2")):
-                log = result.robot(name)
+            for plane, name in zip(viewer.planes, ("F1", "F2", "F3")):
+                log = result.robot(name)  # replayed: the target is the logged reference
                 np.testing.assert_allclose(transforms[f"overlays/target/{name}"][:3, 3], plane.to_world(log.X_ref[k]))
                 np.testing.assert_allclose(transforms[f"overlays/tip/{name}"][:3, 3],
-                                           plane.to_world(f2.task_position(log.q[k])), atol=1e-12)
+                                           plane.to_world(arm.task_position(log.q[k])), atol=1e-12)
                 for leader in team.leaders:  # the leaders' points drawn in every follower's plane
                     x = result.robot(leader.name).X[k]
                     np.testing.assert_allclose(transforms[f"overlays/leader_point/{name}/{leader.name}"][:3, 3],
                                                plane.to_world(x), atol=1e-12)
-        # live: the target is the weighted sum of the leaders' actual task points (SPEC section 2)
+        # live: the target is the weighted sum of the neighbours' actual task points (SPEC section 2)
         qs = [result.robot(n).q[100] for n in viewer.names]
         viewer.record(0.1, qs)
-        X_L = np.array([m.robot.task_position(q) for m, q in zip(team.leaders, qs)])
+        X = {m.name: m.robot.task_position(q) for m, q in zip(team.members, qs)}
         targets = viewer.frames[-1].data["targets"]
-        np.testing.assert_allclose(targets["F"], np.array([0.3, 0.3, 0.4]) @ X_L, atol=1e-15)  # paper-sim weights
-        np.testing.assert_allclose(targets["F2"], np.array([0.2, 0.3, 0.5]) @ X_L, atol=1e-15)
-        np.testing.assert_allclose(_follower_target(team, team.followers[1], qs, 0.1), targets["F2"])
+        for name, neighbours in GRAPH.items():
+            expected = sum(w * X[n] for n, w in neighbours.items())
+            np.testing.assert_allclose(targets[name], expected, atol=1e-15)
+            np.testing.assert_allclose(_follower_target(team, team.followers[int(name[1]) - 1], qs, 0.1), expected)
+        # and it is what the simulation tracked: the logged reference at that step
+        np.testing.assert_allclose(targets["F2"], result.robot("F2").X_ref[100], atol=1e-12)

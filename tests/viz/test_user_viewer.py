@@ -13,7 +13,7 @@ from robot_containment.model.robot import Robot, paper_robot
 from robot_containment.viz.palette import FOLLOWER_COLORS, LEADER_COLORS
 from robot_containment.viz.viewer import Viewer
 
-from .browser import (
+from meshcat_page import (
     MATERIAL_COLORS,
     SET_VISIBLE,
     TIME_AND_POSITION,

@@ -20,7 +20,7 @@ from robot_containment.scenario.loading import load_scenario
 from robot_containment.sim.loop import simulate
 from robot_containment.viz.viewer import ContainmentViewer, MeshcatServer
 
-from .browser import WORLD_POSITION, paused_at, screenshot, wait_for_scene
+from meshcat_page import WORLD_POSITION, paused_at, screenshot, wait_for_scene
 
 
 def _required_paths(team, links):
