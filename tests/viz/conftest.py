@@ -2,7 +2,6 @@ import os
 import shutil
 
 import pytest
-
 from meshcat_page import FLAGS
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"

@@ -8,11 +8,6 @@ import time
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from robot_containment.model.robot import Robot, paper_robot
-from robot_containment.viz.palette import FOLLOWER_COLORS, LEADER_COLORS
-from robot_containment.viz.viewer import Viewer
-
 from meshcat_page import (
     MATERIAL_COLORS,
     SET_VISIBLE,
@@ -24,6 +19,10 @@ from meshcat_page import (
     screenshot,
     wait_for_scene,
 )
+
+from robot_containment.model.robot import Robot, paper_robot
+from robot_containment.viz.palette import FOLLOWER_COLORS, LEADER_COLORS
+from robot_containment.viz.viewer import Viewer
 
 VIEWPORT = {"width": 640, "height": 480}
 PANDA_Q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])

@@ -14,13 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from meshcat_page import WORLD_POSITION, paused_at, screenshot, wait_for_scene
 
 from robot_containment import cli
 from robot_containment.scenario.loading import load_scenario
 from robot_containment.sim.loop import simulate
 from robot_containment.viz.viewer import ContainmentViewer, MeshcatServer
-
-from meshcat_page import WORLD_POSITION, paused_at, screenshot, wait_for_scene
 
 
 def _required_paths(team, links):
