@@ -37,6 +37,9 @@ PLANE_DIRECTIONS = {
     (0, 1): (0.45, -1.0, 1.1),  # x-y plane (horizontal arms): from the front and above
     (1, 2): (1.0, 0.45, 0.45),  # y-z plane: from the side
 }
+# Arms drawn side by side along y (planar teams in the x-z plane): seen more from the side, so
+# that they spread across the screen instead of hiding behind each other.
+SIDE_BY_SIDE_DIRECTION = (1.0, -1.0, 0.5)
 MIN_RADIUS = 0.05  # [m] the smallest scene a camera frames (a single point is framed as this)
 
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import ConfigurationError, OutputError, StateError, ViewerError
 from ..model.robot import Robot
-from .camera import DEFAULT_DIRECTION, CameraView, direction_for_axes, frame_points
+from .camera import DEFAULT_DIRECTION, SIDE_BY_SIDE_DIRECTION, CameraView, direction_for_axes, frame_points
 from .overlays import (
     FollowerOverlay,
     LeaderDrawing,
@@ -484,12 +484,15 @@ class ContainmentViewer(Viewer):
     """
 
     def __init__(self, team: Any, *, zmq_url: str | None = None, side_by_side: float = 0.0,
-                 duration: float = 20.0) -> None:
+                 duration: float = 20.0, camera_direction: Sequence[float] | None = None) -> None:
         """Args:
             team: The team (`members`, `leaders`, `follower` or `followers`).
             zmq_url: Attach to a meshcat server you run; None starts our own (127.0.0.1).
             side_by_side: [m] Draw robot k at y = k * side_by_side (planar teams in one plane).
             duration: [s] Span of the leaders' desired paths drawn.
+            camera_direction: From the robots towards the eye; None: from the first follower's
+                task plane (camera.PLANE_DIRECTIONS), more from the side for x-z arms drawn side by
+                side (camera.SIDE_BY_SIDE_DIRECTION).
 
         Raises:
             ViewerError: No server can be started or reached, or a robot has no geometry.
@@ -516,7 +519,10 @@ class ContainmentViewer(Viewer):
                 followers_of[plane.key] = []
                 self.planes.append(plane)
             followers_of[plane.key].append(member)
-        self.camera_direction = direction_for_axes(self.planes[0].axes)
+        if camera_direction is None:
+            spread = side_by_side != 0.0 and len(members) > 1 and tuple(sorted(self.planes[0].axes)) == (0, 2)
+            camera_direction = SIDE_BY_SIDE_DIRECTION if spread else direction_for_axes(self.planes[0].axes)
+        self.camera_direction = tuple(float(c) for c in camera_direction)
         try:
             for plane in self.planes:
                 drawn = [m for m in self.followers if any(m is f for f in followers_of[plane.key])]
