@@ -1,25 +1,48 @@
-"""Compare two benchmark JSON files: `python benchmarks/compare.py before.json after.json`."""
+"""Compare two benchmark reports of `benchmarks/run.py`: ratios side by side, regressions flagged.
 
+    python benchmarks/compare.py before.json after.json [--tolerance 0.10]
+
+A row is a REGRESSION when its median ratio to the floor grew by more than the tolerance
+(relative); the exit status is 1 when there is one. Ratios, not times, are compared: both sides of
+a ratio were timed interleaved in one process, so a slower or busier machine cancels out.
+"""
+
+from __future__ import annotations
+
+import argparse
 import json
 import sys
+from typing import Any
 
 
-def main(before_path: str, after_path: str) -> None:
-    before, after = (json.load(open(p)) for p in (before_path, after_path))
-    print(f"{'arm':16s} {'ratio before':>12s} {'ratio after':>12s} {'ours us before':>15s} {'ours us after':>14s}")
-    rows = {r["arm"]: r for r in before["steps"]}
-    for row in after["steps"]:
-        old = rows.get(row["arm"])
+def rows(report: dict[str, Any]) -> dict[str, float]:
+    table = {f"step {r['arm']}": r["ratio_median"] for r in report["steps"]}
+    table.update({f"loop {r['run']}": r["ratio_median"] for r in report["loops"]})
+    return table
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("before")
+    parser.add_argument("after")
+    parser.add_argument("--tolerance", type=float, default=0.10, help="relative growth of a ratio that is a regression")
+    args = parser.parse_args()
+    with open(args.before) as a, open(args.after) as b:
+        before, after = rows(json.load(a)), rows(json.load(b))
+    print(f"{'row':28s} {'ratio before':>12s} {'ratio after':>12s}")
+    regressions = 0
+    for name, ratio in after.items():
+        old = before.get(name)
         if old is None:
+            print(f"{name:28s} {'-':>12s} {ratio:12.2f}")
             continue
-        print(f"{row['arm']:16s} {old['ratio_to_floor']:12.2f} {row['ratio_to_floor']:12.2f} "
-              f"{old['ours']['median_us']:15.2f} {row['ours']['median_us']:14.2f}")
-    b, a = before["simulation"], after["simulation"]
-    print(f"{'paper-sim run':16s} {b['ratio_to_floor']:12.2f} {a['ratio_to_floor']:12.2f} "
-          f"{b['wall_s']:14.2f}s {a['wall_s']:13.2f}s")
+        flag = ""
+        if ratio > old * (1.0 + args.tolerance):
+            flag = "  REGRESSION"
+            regressions += 1
+        print(f"{name:28s} {old:12.2f} {ratio:12.2f}{flag}")
+    return 1 if regressions else 0
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        sys.exit("usage: python benchmarks/compare.py BEFORE.json AFTER.json")
-    main(sys.argv[1], sys.argv[2])
+    sys.exit(main())

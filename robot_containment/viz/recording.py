@@ -113,7 +113,7 @@ def write_atomic(path: str | Path, text: str) -> int:
     """
     path = Path(path)
     data = text.encode("utf-8")
-    partial = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    partial = path.with_name(f"{path.name}.robot-containment-partial-{os.getpid()}")  # visible: a kill leaves nothing hidden
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         partial.write_bytes(data)

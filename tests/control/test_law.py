@@ -3,7 +3,7 @@
 import warnings
 
 import numpy as np
-from conftest import paper_controller
+from helpers import paper_controller
 import pinocchio as pin
 import pytest
 from hypothesis import HealthCheck, given, settings

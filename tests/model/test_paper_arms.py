@@ -4,7 +4,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from conftest import URDF_DIR
+from helpers import URDF_DIR
 
 from robot_containment.errors import ConfigurationError
 from robot_containment.model.paper_arms import PAPER_ARMS, PlanarArmSpec, planar_arm_urdf_string

@@ -3,7 +3,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import URDF_DIR
+from helpers import URDF_DIR
 from planar_model import PlanarChain
 
 from robot_containment.errors import MeshNotFoundError, ModelError, StateError, TaskFrameError

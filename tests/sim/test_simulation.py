@@ -15,7 +15,7 @@ from robot_containment.sim.loop import simulate
 from robot_containment.control.subtasks import JointCombinationCost
 from robot_containment.team.graph import Follower, Leader, Team
 from robot_containment.sim.plant import PinocchioPlant
-from conftest import paper_controller
+from helpers import paper_controller
 
 
 def single_arm(torque_limit, q0=(np.pi / 7, np.pi / 7, -np.pi / 7), target=(-0.5, 0.7)):
@@ -136,7 +136,7 @@ def test_weight_count_must_match_leaders():
 def test_task_dimensions_must_match():
     team = _paper_sim_team()
     from robot_containment.model.robot import Robot
-    from conftest import URDF_DIR
+    from helpers import URDF_DIR
 
     spatial = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finger_joint1", "panda_finger_joint2"], load_geometry=False)
     with warnings.catch_warnings():
