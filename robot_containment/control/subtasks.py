@@ -175,8 +175,9 @@ class JointLimitCost(QuadraticSubTask):
         self.lower, self.upper, self.bounded = _limits(lower, upper, "JointLimitCost")
         self.dof = len(self.lower)
         self.gain = _check_gain(gain, "JointLimitCost")
-        span2 = np.where(self.bounded, (self.upper - self.lower) ** 2, 1.0)
-        mid = np.where(self.bounded, 0.5 * (self.lower + self.upper), 0.0)
+        lower, upper = np.where(self.bounded, self.lower, 0.0), np.where(self.bounded, self.upper, 1.0)
+        span2 = (upper - lower) ** 2
+        mid = np.where(self.bounded, 0.5 * (lower + upper), 0.0)
         weight = np.where(self.bounded, 1.0 / span2, 0.0)
         self.Q = np.diag(weight)
         self.r = weight * mid
