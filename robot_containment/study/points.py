@@ -1,0 +1,352 @@
+"""Expand a study into points (grid x draws) and check every point in the client, before any task runs.
+
+A point is a flat mapping of dotted scenario keys to values plus its kind, sample index and seed.
+Its `key` is a hash of the package version, the scenario text, the study's overrides and the point's
+parameters: a stored result is reused only for exactly the same computation.
+
+Random draws are reproducible point by point: point i of a study with seed s draws from the seed
+sequence (s, i), and each (key, robot) from its own child generator, so adding samples or keys does
+not change the draws already made.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import tomllib
+import zlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..errors import RobotContainmentError, StudyError
+from .spec import Distribution, Study, split_key
+
+FULL_BUILD_LIMIT = 200  # points up to which the client builds every point's team (about 10 ms each)
+
+
+@dataclass(frozen=True)
+class RobotInfo:
+    """One robot of the study's scenario, as the client sees it.
+
+    Attributes:
+        name: The robot's name.
+        prefix: Its table in the scenario data: "leaders[i]" or "follower".
+        role: "leader" or "follower".
+        links: Number of moving links (bodies after a joint), for per-link draws.
+        joints: Number of joints (velocity dimension), for per-joint draws.
+    """
+
+    name: str
+    prefix: str
+    role: str
+    links: int
+    joints: int
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of a study.
+
+    Attributes:
+        index: Position in the study (0-based, stable for a given study file).
+        kind: "nominal", "grid", "draw" or "grid+draw".
+        sample: The draw's index, or None.
+        seed: The draw's seed (from the study seed and the sample index), or None.
+        params: Dotted scenario key -> value, in application order.
+        key: Hash of the package version, scenario text, overrides and params.
+    """
+
+    index: int
+    kind: str
+    sample: int | None
+    seed: int | None
+    params: dict[str, Any]
+    key: str
+
+
+# --------------------------------------------------------------------------- applying keys
+def apply_key(data: dict[str, Any], key: str, value: Any, *, label: str | None = None) -> None:
+    """Set `value` at the dotted `key` of raw scenario data, creating missing tables.
+
+    Args:
+        data: Raw scenario TOML data (changed in place).
+        key: A dotted key (`follower.sigma`, `leaders[1].q0`).
+        value: The new value (replaces what was there).
+        label: How the study file names this key (for messages), default `key`.
+
+    Raises:
+        StudyError: An index out of range, or a path through a value that is not a table or list.
+    """
+    label = label or key
+    path = split_key(key)
+    node: Any = data
+    for depth, part in enumerate(path):
+        last = depth == len(path) - 1
+        where = _render(path[:depth]) or "the scenario's top level"
+        if isinstance(part, int):
+            if not isinstance(node, list):
+                raise StudyError(f"{label}: '{where}' is not a list in the scenario, so [{part}] does not exist; fix the key",
+                                 key=label, value=value)
+            if not 0 <= part < len(node):
+                raise StudyError(f"{label}: '{where}' has {len(node)} entries in the scenario, so [{part}] does not exist; "
+                                 f"use an index below {len(node)}", key=label, value=value)
+            if last:
+                node[part] = copy.deepcopy(value)
+            else:
+                node = node[part]
+            continue
+        if not isinstance(node, dict):
+            raise StudyError(f"{label}: '{where}' is a {type(node).__name__} in the scenario, not a table, so it has no "
+                             f"key '{part}'; fix the key", key=label, value=value)
+        if last:
+            node[part] = copy.deepcopy(value)
+        else:
+            if part not in node:
+                node[part] = [] if isinstance(path[depth + 1], int) else {}
+            node = node[part]
+
+
+def _render(path: list[str | int]) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else part)
+    return out
+
+
+def scenario_data(text: str, overrides: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+    """The raw scenario data of one point: the scenario text, then the overrides, then the params.
+
+    Args:
+        text: The scenario file's text.
+        overrides: The study's common overrides.
+        params: The point's parameters.
+
+    Returns:
+        The raw TOML data, ready for `parse_scenario`.
+
+    Raises:
+        StudyError: A key cannot be applied (see `apply_key`).
+    """
+    data = tomllib.loads(text)
+    for key, value in overrides.items():
+        apply_key(data, key, value, label=f"overrides.{key}")
+    for key, value in params.items():
+        apply_key(data, key, value)
+    return data
+
+
+def point_key(study: Study, params: dict[str, Any]) -> str:
+    """The hash that names a point's result: package version, scenario text, overrides, params.
+
+    Args:
+        study: The study.
+        params: The point's parameters.
+
+    Returns:
+        20 hexadecimal digits.
+    """
+    blob = json.dumps({"package": __version__, "scenario": study.scenario_text,
+                       "overrides": list(study.overrides.items()), "params": list(params.items())},
+                      separators=(",", ":"), default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+# --------------------------------------------------------------------------- robots
+def robot_layout(study: Study) -> list[RobotInfo]:
+    """Build the nominal team once (with the overrides) to learn each robot's links and joints.
+
+    Args:
+        study: The study.
+
+    Returns:
+        One `RobotInfo` per robot, leaders first.
+
+    Raises:
+        StudyError: The scenario with the overrides does not load or build (names the key).
+    """
+    from ..scenario.loading import parse_scenario
+
+    data = scenario_data(study.scenario_text, study.overrides, {})
+    try:
+        scenario = parse_scenario(copy.deepcopy(data), study.scenario_path)
+        team = scenario.build_team()
+    except RobotContainmentError as exc:
+        raise StudyError(f"{study.path}: the scenario '{study.scenario_source}' with the study's [overrides] is refused: {exc}",
+                         key=getattr(exc, "key", None) or "overrides") from exc
+    prefixes = [f"leaders[{i}]" for i in range(len(team.leaders))] + (["follower"] if team.follower else [])
+    roles = ["leader"] * len(team.leaders) + (["follower"] if team.follower else [])
+    return [RobotInfo(m.name, p, r, int(m.plant.model.njoints - 1), int(m.plant.dof))
+            for m, p, r in zip(team.members, prefixes, roles)]
+
+
+# --------------------------------------------------------------------------- expansion
+def point_seed(seed: int, sample: int) -> int:
+    """The seed of draw `sample` of a study with seed `seed` (a 32-bit integer).
+
+    Args:
+        seed: The study's seed.
+        sample: The draw's index.
+
+    Returns:
+        The point's seed.
+    """
+    return int(np.random.SeedSequence([seed, sample]).generate_state(1)[0])
+
+
+def _size(dist: Distribution, robot: RobotInfo | None, key: str) -> int | None:
+    if dist.per in ("point", "robot"):
+        return None
+    if robot is None:
+        raise StudyError(f"{dist.key}.per: '{dist.per}' needs a robot, but '{key}' does not start with 'leaders[i].' or "
+                         "'follower.'; use per = \"point\" or a robot's key", key=f"{dist.key}.per", value=dist.per)
+    return robot.links if dist.per == "link" else robot.joints
+
+
+def draw(study: Study, robots: list[RobotInfo], sample: int) -> tuple[int, dict[str, Any]]:
+    """The parameters of one random point.
+
+    Args:
+        study: A study with `[draws]`.
+        robots: From `robot_layout`.
+        sample: The draw's index.
+
+    Returns:
+        (the point's seed, {dotted key: value}).
+    """
+    assert study.draws is not None
+    draws = study.draws
+    seed = point_seed(draws.seed, sample)
+    chosen = [r for r in robots if draws.robots is None or r.name in draws.robots]
+    params: dict[str, Any] = {}
+    for robot in chosen:
+        for name, dist in draws.plant.items():
+            key = f"{robot.prefix}.plant.{name}"
+            rng = np.random.default_rng([seed, zlib.crc32(key.encode())])
+            params[key] = dist.sample(rng, _size(dist, robot, key))
+    by_prefix = {r.prefix: r for r in robots}
+    for key, dist in draws.keys.items():
+        head = key.split(".")[0]
+        rng = np.random.default_rng([seed, zlib.crc32(key.encode())])
+        params[key] = dist.sample(rng, _size(dist, by_prefix.get(head), key))
+    return seed, params
+
+
+def expand(study: Study, robots: list[RobotInfo]) -> list[Point]:
+    """Every point of the study, in a stable order (grid in file order, last key fastest; then draws).
+
+    Args:
+        study: The study.
+        robots: From `robot_layout`.
+
+    Returns:
+        The points; identical parameter sets are kept once (the first).
+
+    Raises:
+        StudyError: `draws.robots` names a robot the scenario does not have.
+    """
+    if study.draws is not None and study.draws.robots is not None:
+        names = [r.name for r in robots]
+        for name in study.draws.robots:
+            if name not in names:
+                raise StudyError(f"{study.path}: draws.robots: '{name}' is not a robot of the scenario {names}",
+                                 key="draws.robots", value=name)
+    grid_points = [dict(zip(study.grid, values)) for values in itertools.product(*study.grid.values())] if study.grid else []
+    draw_points = [(s, *draw(study, robots, s)) for s in range(study.draws.samples)] if study.draws else []
+    raw: list[tuple[str, int | None, int | None, dict[str, Any]]] = []
+    if study.combine == "separate" or not grid_points or not draw_points:
+        raw += [("grid", None, None, g) for g in grid_points]
+        raw += [("draw", s, seed, p) for s, seed, p in draw_points]
+    else:
+        raw += [("grid+draw", s, seed, {**g, **p}) for g in grid_points for s, seed, p in draw_points]
+    if not raw:
+        raw = [("nominal", None, None, {})]
+    points, seen = [], set()
+    for kind, sample, seed, params in raw:
+        key = point_key(study, params)
+        if key in seen:
+            continue
+        seen.add(key)
+        points.append(Point(len(points), kind, sample, seed, params, key))
+    return points
+
+
+# --------------------------------------------------------------------------- validation
+def validate_points(study: Study, points: list[Point], robots: list[RobotInfo]) -> None:
+    """Check every point against the scenario format in the client, before any task is submitted.
+
+    Each grid key and each drawn key is first tried alone (so that a refusal names the study key),
+    then every point is parsed, and the teams of up to `FULL_BUILD_LIMIT` points are built
+    (beyond that: one point per grid value and the first draw).
+
+    Args:
+        study: The study.
+        points: From `expand`.
+        robots: From `robot_layout`.
+
+    Raises:
+        StudyError: Names the study key (``grid.follower.sigma``, ``draws.plant.mass_scale``, ...) and the fix.
+    """
+    from ..scenario.loading import parse_scenario
+
+    base = scenario_data(study.scenario_text, study.overrides, {})
+    path = study.scenario_path
+
+    def check(params: dict[str, Any], label: str, build: bool) -> None:
+        data = copy.deepcopy(base)
+        try:
+            for key, value in params.items():
+                apply_key(data, key, value, label=label if len(params) == 1 else f"{label}: {key}")
+        except StudyError as exc:
+            raise StudyError(f"{study.path}: {exc}", key=exc.key, value=exc.value) from exc
+        try:
+            scenario = parse_scenario(data, path)
+            if build:
+                scenario.build_team()
+        except RobotContainmentError as exc:
+            shown = json.dumps(params, default=str)
+            if len(shown) > 300:
+                shown = shown[:300] + "..."
+            raise StudyError(f"{study.path}: {label}: the scenario refuses {shown}: {exc}; fix the study key or its value",
+                             key=label, value=params) from exc
+
+    for key, values in study.grid.items():
+        _check_defaults_key(study, base, key)
+        for value in values:
+            check({key: value}, f"grid.{key}", build=True)
+    if study.draws is not None and points:
+        first = next((p for p in points if p.sample is not None), None)
+        if first is not None:
+            for key, value in first.params.items():
+                if key in study.grid:
+                    continue
+                check({key: value}, _draw_label(study, key), build=True)
+    build_all = len(points) <= FULL_BUILD_LIMIT
+    for point in points:
+        check(point.params, f"point {point.index} ({point.kind})", build=build_all)
+
+
+def _draw_label(study: Study, key: str) -> str:
+    assert study.draws is not None
+    if key in study.draws.keys:
+        return f"draws.keys.{key}"
+    name = key.split(".plant.", 1)[-1]
+    return f"draws.plant.{name}"
+
+
+def _check_defaults_key(study: Study, base: dict[str, Any], key: str) -> None:
+    """Refuse a grid over `defaults.X` when every robot sets X itself (the grid would change nothing)."""
+    path = split_key(key)
+    if len(path) < 2 or path[0] != "defaults" or not isinstance(path[1], str):
+        return
+    tables = [t for t in base.get("leaders", []) if isinstance(t, dict)]
+    if isinstance(base.get("follower"), dict):
+        tables.append(base["follower"])
+    if tables and all(path[1] in t for t in tables):
+        raise StudyError(f"{study.path}: grid.{key}: every robot of the scenario sets '{path[1]}' itself, so "
+                         f"'defaults.{path[1]}' changes nothing; grid over 'follower.{path[1]}' or 'leaders[i].{path[1]}'",
+                         key=f"grid.{key}")

@@ -1,0 +1,120 @@
+"""Study files are refused before any task is submitted, naming the key; valid ones expand as stated."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from robot_containment.errors import StudyError
+from robot_containment.study.runner import prepare, run_study
+from robot_containment.study.spec import load_study
+
+from .helpers import write_study
+
+
+def refused(tmp_path: Path, body: str) -> StudyError:
+    """Run the study and return the refusal; asserts that no executor started and no folder was made."""
+    path = write_study(tmp_path, body)
+    started = []
+    out = tmp_path / "out"
+    with pytest.raises(StudyError) as info:
+        run_study(path, out, workers=0, on_executor=started.append)
+    assert started == [], "a task executor was started for a refused study"
+    assert not out.exists(), "the output folder was created for a refused study"
+    return info.value
+
+
+@pytest.mark.parametrize(
+    ("body", "key", "words"),
+    [
+        ("colour = 1\n", "colour", "unknown key"),
+        ('[grid]\n"follower.stiffness" = [1.0, 2.0]\n', "grid.follower.stiffness", "unknown key"),
+        ('[grid]\n"leaders[7].phi" = [1.0]\n', "leaders[7].phi", "has 3 entries"),
+        ('[grid]\n"dt.fine" = [1.0]\n', "dt.fine", "not a table"),
+        ('[grid]\n"follower.sigma" = [1.0, -2.0]\n', "grid.follower.sigma", "must be > 0"),
+        ('[grid]\n"follower.sigma" = 2.0\n', "grid.follower.sigma", "non-empty list"),
+        ('[grid]\n"defaults.phi" = [1.0]\n[overrides]\n"follower.phi" = 1.0\n"leaders[0].phi" = 1.0\n'
+         '"leaders[1].phi" = 1.0\n"leaders[2].phi" = 1.0\n', "grid.defaults.phi", "changes nothing"),
+        ('[overrides]\n"follower.colour" = 1\n', "overrides", "unknown key"),
+        ('[draws]\nsamples = 4\nseed = 1\n[draws.keys]\n"follower.phi" = { distribution = "uniform", center = 1.0, spread = -0.1 }\n',
+         "draws.keys.follower.phi.spread", "negative"),
+        ('[draws]\nsamples = 4\nseed = 1\n[draws.keys]\n"follower.phi" = { distribution = "normal", mean = 1.0, std = -1 }\n',
+         "draws.keys.follower.phi.std", "negative"),
+        ('[draws]\nsamples = 4\nseed = 1\n[draws.keys]\n"follower.phi" = { distribution = "uniform", low = 2.0, high = 1.0 }\n',
+         "draws.keys.follower.phi.low", "above high"),
+        ('[draws]\nsamples = 4\nseed = 1\n[draws.keys]\n"follower.phi" = { distribution = "beta", a = 1 }\n',
+         "draws.keys.follower.phi.distribution", "unknown"),
+        ('[draws]\nsamples = 4\nseed = 1\n[draws.keys]\n"follower.phi" = { distribution = "uniform", low = -2.0, high = -1.0 }\n',
+         "draws.keys.follower.phi", "must be > 0"),
+        ('[draws]\nsamples = 4\nseed = 1\n[draws.keys]\n"follower.gain" = { distribution = "uniform", low = 1.0, high = 2.0 }\n',
+         "draws.keys.follower.gain", "unknown key"),
+        ('[draws]\nsamples = 0\nseed = 1\n', "draws.samples", "integer >= 1"),
+        ('[draws]\nsamples = 2\nseed = 1\nrobots = ["F2"]\n[draws.keys]\n"follower.phi" = { distribution = "choice", values = [1.0] }\n',
+         "draws.robots", "not a robot"),
+        ('combine = "zip"\n', "combine", "unknown"),
+    ],
+)
+def test_bad_study_is_refused_before_any_task_naming_the_key(tmp_path: Path, body: str, key: str, words: str) -> None:
+    error = refused(tmp_path, body)
+    message = str(error)
+    assert key in message and words in message, message
+    assert error.key is not None and (key.split(".")[0] in error.key or key in error.key), (error.key, key)
+
+
+def test_unknown_scenario_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text('scenario = "no-such-scenario"\n')
+    with pytest.raises(StudyError, match="scenario: 'no-such-scenario' is neither"):
+        load_study(path)
+
+
+def test_scenario_path_is_relative_to_the_study_file(tmp_path: Path) -> None:
+    from robot_containment.scenario.loading import shipped_scenarios
+
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "mine.toml").write_text(shipped_scenarios()["paper-sim"].read_text())
+    path = tmp_path / "sub" / "study.toml"
+    path.write_text('scenario = "mine.toml"\n[overrides]\nduration = 0.05\n')
+    study, robots, points = prepare(path)
+    assert study.scenario_path == (tmp_path / "sub" / "mine.toml").resolve()
+    assert [r.name for r in robots] == ["L1", "L2", "L3", "F"] and len(points) == 1 and points[0].kind == "nominal"
+
+
+def test_grid_is_the_product_in_file_order_last_key_fastest(tmp_path: Path) -> None:
+    path = write_study(tmp_path, """
+        [overrides]
+        duration = 0.05
+        [grid]
+        "follower.sigma" = [0.5, 1.0, 2.0]
+        follower.phi = [0.5, 1.0]
+        "leaders[1].q0" = [["pi/6", "pi/6", "-pi/6"], [0.5, 0.5, -0.5]]
+        """)
+    _, _, points = prepare(path)
+    assert len(points) == 12
+    assert [p.params["follower.sigma"] for p in points] == [0.5] * 4 + [1.0] * 4 + [2.0] * 4
+    assert [p.params["follower.phi"] for p in points[:4]] == [0.5, 0.5, 1.0, 1.0]
+    assert points[1].params["leaders[1].q0"] == [0.5, 0.5, -0.5]
+    assert len({p.key for p in points}) == 12
+
+
+def test_separate_and_product_combinations(tmp_path: Path) -> None:
+    body = """
+        combine = "{mode}"
+        [overrides]
+        duration = 0.05
+        [grid]
+        "follower.sigma" = [0.5, 1.0]
+        [draws]
+        samples = 3
+        seed = 5
+        [draws.keys]
+        "follower.lam" = {{ distribution = "uniform", low = 0.5, high = 1.5 }}
+        """
+    _, _, separate = prepare(write_study(tmp_path, body.format(mode="separate"), "a"))
+    _, _, product = prepare(write_study(tmp_path, body.format(mode="product"), "b"))
+    assert [p.kind for p in separate] == ["grid", "grid", "draw", "draw", "draw"]
+    assert "follower.lam" not in separate[0].params and "follower.sigma" not in separate[2].params
+    assert len(product) == 6 and {p.kind for p in product} == {"grid+draw"}
+    # the same draw is combined with every grid value
+    assert product[0].params["follower.lam"] == product[3].params["follower.lam"] == separate[2].params["follower.lam"]
