@@ -183,21 +183,29 @@ def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> 
 
 
 def _heatmap(ax: Any, rows: Any, keys: list[str], column: str, label: str) -> Any:
-    pivot = rows.pivot_table(index=f"param:{keys[0]}", columns=f"param:{keys[1]}", values=column, aggfunc="median")
+    pivot = rows.groupby([f"param:{keys[0]}", f"param:{keys[1]}"])[column].median().unstack()
     data = pivot.to_numpy(dtype=float)
-    image = ax.imshow(data, origin="lower", aspect="auto", cmap="viridis")
+    finite = data[np.isfinite(data)]
+    if finite.size and finite.min() < finite.max():
+        limits = {}
+    else:  # constant or empty: a mid colour, not an extreme one
+        centre = float(finite[0]) if finite.size else 0.0
+        limits = {"vmin": centre - abs(centre) - 1.0, "vmax": centre + abs(centre) + 1.0}
+    image = ax.imshow(data, origin="lower", aspect="auto", cmap="viridis", **limits)
     ax.set_xticks(range(data.shape[1]), [f"{v:g}" for v in pivot.columns])
     ax.set_yticks(range(data.shape[0]), [f"{v:g}" for v in pivot.index])
     ax.set_xlabel(keys[1])
     ax.set_ylabel(keys[0])
     ax.set_title(label, fontsize=9)
-    finite = data[np.isfinite(data)]
-    middle = 0.5 * (finite.min() + finite.max()) if finite.size else 0.0
+    low, high = image.get_clim()
     for i in range(data.shape[0]):
         for j in range(data.shape[1]):
             value = data[i, j]
-            ax.text(j, i, "never" if not np.isfinite(value) else f"{value:.3g}", ha="center", va="center", fontsize=8,
-                    color="black" if np.isfinite(value) and value > middle else "white")
+            if not np.isfinite(value):
+                text, colour = ("never" if column.startswith("within") else "n/a"), "black"
+            else:
+                text, colour = f"{value:.3g}", "black" if value > 0.5 * (low + high) else "white"
+            ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour)
     ax.figure.colorbar(image, ax=ax, shrink=0.85)
     return image
 

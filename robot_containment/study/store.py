@@ -8,11 +8,13 @@ Layout (every file here is written by the package; nothing else is ever touched)
     <out>/figures/*.png         metrics against parameters
 
 A folder is accepted when it does not exist, is empty, or carries our `study.json`. A file the
-package did not write (not listed in `study.json`) is never overwritten or deleted.
+package did not write (not listed in `study.json` with the digest of what was written, so a file
+the user replaced or edited counts as theirs) is never overwritten or deleted.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -27,6 +29,10 @@ POINT_FORMAT = "robot_containment-study-point/1"
 MARKER = "study.json"
 _POINT_FILE = re.compile(r"^[0-9a-f]{20}\.json$")
 _TEMP_FILE = re.compile(r"^\..+\.tmp-\d+$")
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
 
 
 def atomic_write(path: Path, data: bytes) -> None:
@@ -68,14 +74,15 @@ class StudyStore:
         if self.folder.exists() and not self.folder.is_dir():
             raise OutputError(f"--out {self.folder} is a file; give a folder", key="--out", value=str(self.folder))
         marker = self.folder / MARKER
-        self._files: set[str] = set()
+        self._files: dict[str, str] = {}  # relative path -> sha256 of what the package wrote
         if self.folder.is_dir() and any(self.folder.iterdir()):
             record = self._read_marker(marker)
             if record is None:
                 raise OutputError(
                     f"--out {self.folder} is not empty and is not a study folder of robot_containment (no valid {MARKER}); "
                     "give a new or empty folder, or the folder of an earlier run of a study", key="--out", value=str(self.folder))
-            self._files = set(record.get("files", []))
+            files = record.get("files", {})
+            self._files = dict(files) if isinstance(files, dict) else {}
         self.folder.mkdir(parents=True, exist_ok=True)
         self.points_dir.mkdir(exist_ok=True)
         self._clean_temporaries()
@@ -92,7 +99,7 @@ class StudyStore:
 
     def _write_marker(self) -> None:
         record = {"format": FORMAT, "package_version": __version__, "study": self._study_name,
-                  "study_file": self._study_text, "files": sorted(self._files)}
+                  "study_file": self._study_text, "files": dict(sorted(self._files.items()))}
         atomic_write(self.folder / MARKER, (json.dumps(record, indent=2) + "\n").encode())
 
     def _clean_temporaries(self) -> None:
@@ -156,20 +163,22 @@ class StudyStore:
             OutputError: The file exists but the package did not write it.
         """
         path = self.folder / relative
-        if path.exists() and relative not in self._files:
+        if path.exists() and (relative not in self._files or _digest(path.read_bytes()) != self._files[relative]):
             raise OutputError(f"{path} exists and was not written by robot_containment; move it away (it is never "
                               "overwritten) and rerun: the points are stored", key="--out", value=str(path))
         path.parent.mkdir(parents=True, exist_ok=True)
         return path
 
-    def record_file(self, relative: str) -> None:
-        """Note in `study.json` that the package wrote `relative`.
+    def record_file(self, relative: str, data: bytes) -> None:
+        """Note in `study.json` that the package writes `data` to `relative` (its digest).
 
         Args:
             relative: Its path inside the folder.
+            data: The bytes about to be written.
         """
-        if relative not in self._files:
-            self._files.add(relative)
+        digest = _digest(data)
+        if self._files.get(relative) != digest:
+            self._files[relative] = digest
             self._write_marker()
 
     def write_bytes(self, relative: str, data: bytes) -> Path:
@@ -183,6 +192,6 @@ class StudyStore:
             The path written.
         """
         path = self.writable(relative)
-        self.record_file(relative)
+        self.record_file(relative, data)
         atomic_write(path, data)
         return path

@@ -1,0 +1,100 @@
+"""The output folder: never touches files the package did not write; atomic, resumable; table and figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from robot_containment.errors import OutputError
+from robot_containment.study.figures import perturbation_sizes
+from robot_containment.study.runner import run_study
+from robot_containment.study.store import StudyStore
+
+from .helpers import GRID_4, write_study
+
+
+def test_a_foreign_non_empty_folder_is_refused_and_left_alone(tmp_path: Path) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    path = write_study(tmp_path, GRID_4)
+    with pytest.raises(OutputError, match="not a study folder"):
+        run_study(path, out, workers=0)
+    assert [p.name for p in out.iterdir()] == ["notes.txt"] and (out / "notes.txt").read_text() == "keep me"
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputError, match="is a file"):
+        StudyStore(tmp_path / "file", "s", "")
+
+
+def test_foreign_files_inside_a_study_folder_are_never_overwritten(tmp_path: Path) -> None:
+    path = write_study(tmp_path, GRID_4)
+    out = tmp_path / "out"
+    first = run_study(path, out, workers=0, csv=True)
+    assert (out / "results.csv").is_file() and (out / "figures" / "grid.png").is_file()
+    csv = pd.read_csv(out / "results.csv")
+    assert list(csv["point"]) == list(first.table["point"])
+    np.testing.assert_array_equal(csv["F.error_final"], first.table["F.error_final"])  # CSV keeps full precision
+    # a user's own files in our folder
+    (out / "figures" / "mine.png").write_bytes(b"user")
+    (out / "results.csv").unlink()
+    (out / "results.csv").write_text("user's table")
+    (out / "points" / ".x.tmp-1").write_text("partial")  # an interrupted write of ours
+    with pytest.raises(OutputError, match="results.csv exists and was not written"):
+        run_study(path, out, workers=0, csv=True)
+    assert (out / "results.csv").read_text() == "user's table"
+    assert (out / "figures" / "mine.png").read_bytes() == b"user"
+    assert not (out / "points" / ".x.tmp-1").exists()
+
+
+def test_foreign_point_file_is_refused_naming_it(tmp_path: Path) -> None:
+    path = write_study(tmp_path, GRID_4)
+    out = tmp_path / "out"
+    run_study(path, out, workers=0, figures=False)
+    victim = sorted((out / "points").glob("*.json"))[0]
+    victim.write_text('{"hello": 1}')
+    with pytest.raises(OutputError, match=victim.name):
+        run_study(path, out, workers=0, figures=False)
+
+
+def test_failed_points_are_kept_and_retried_on_request(tmp_path: Path) -> None:
+    path = write_study(tmp_path, '[overrides]\nduration = 0.05\n[grid]\ncontrol_period = [0.001, 0.0015]\n')
+    out = tmp_path / "out"
+    report = run_study(path, out, workers=0, figures=False)
+    assert list(report.table["status"]) == ["ok", "failed"] and report.failed == 1
+    assert "ConfigurationError" in report.table["error"][1] and np.isnan(report.table["F.error_final"][1])
+    assert run_study(path, out, workers=0, figures=False).computed == 0
+    assert run_study(path, out, workers=0, figures=False, retry_failed=True).computed == 1
+
+
+def test_figures_show_the_table(tmp_path: Path) -> None:
+    from robot_containment.study.figures import _heatmap, _pyplot
+
+    path = write_study(tmp_path, GRID_4)
+    report = run_study(path, tmp_path / "out", workers=0)
+    names = sorted(p.name for p in (tmp_path / "out" / "figures").iterdir())
+    assert names == ["grid.png", "overview.png"]
+    fig, ax = _pyplot().subplots()
+    image = _heatmap(ax, report.table, ["follower.sigma", "follower.phi"], "F.error_final", "e")
+    table = report.table.set_index(["param:follower.sigma", "param:follower.phi"])["F.error_final"]
+    expected = np.array([[table[(s, p)] for p in (0.5, 1.0)] for s in (0.5, 2.0)])
+    np.testing.assert_array_equal(np.asarray(image.get_array()), expected)
+
+
+def test_perturbation_sizes(tmp_path: Path) -> None:
+    from robot_containment.study.points import RobotInfo
+    from robot_containment.study.spec import load_study
+
+    study = load_study("paper-sim-robustness")
+    robots = [RobotInfo("F", "follower", "follower", 3, 3)]
+    table = pd.DataFrame({"param:follower.plant.mass_scale[0]": [0.9, 1.0], "param:follower.plant.mass_scale[1]": [1.15, 1.0],
+                          "param:follower.plant.mass_scale[2]": [1.0, 0.81],
+                          "param:follower.plant.viscous_friction[0]": [0.01, 0.02],
+                          "param:follower.plant.viscous_friction[1]": [0.0, 0.04],
+                          "param:follower.plant.viscous_friction[2]": [0.03, 0.0]})
+    sizes = perturbation_sizes(table, study, robots)
+    np.testing.assert_allclose(sizes["mass_scale"]["F"], [0.15, 0.19])
+    np.testing.assert_allclose(sizes["viscous_friction"]["F"], [0.03, 0.04])
+    assert "inertia_scale" not in sizes
