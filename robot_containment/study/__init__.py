@@ -12,7 +12,7 @@ from .spec import Study, load_study, parse_study, shipped_studies
 __all__ = ["Study", "load_study", "parse_study", "run_study", "shipped_studies"]
 
 
-def run_study(*args, **kwargs):  # noqa: ANN002, ANN003 - thin lazy wrapper, see runner.run_study
+def run_study(*args, **kwargs):  # thin lazy wrapper, see runner.run_study
     """Run a study; see `robot_containment.study.runner.run_study` (imported lazily)."""
     from .runner import run_study as _run_study
 

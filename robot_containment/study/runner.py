@@ -10,6 +10,10 @@ Executors share one interface (`Executor`): `SerialExecutor` runs in this proces
 worker process per core) or on a running cluster given by its scheduler address. A worker that dies
 has its tasks retried elsewhere by the scheduler; a point that still fails (its worker died
 `allowed-failures` times) is stored as failed with that message.
+
+Workers of a running cluster need the same package version (checked) and, for a scenario that is not
+shipped, its file and URDFs at the same paths as the client (a shared filesystem): relative URDF
+paths resolve against the scenario file's folder on the worker.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from typing import Any
 
 from .. import __version__
 from ..errors import StudyError
+from ..scenario.loading import shipped_scenarios
 from .points import Point, RobotInfo, expand, robot_layout, validate_points
 from .spec import Study, load_study
 from .store import StudyStore
@@ -101,14 +106,9 @@ class Executor(abc.ABC):
             An iterator of `run_point` results ({"key", "metrics"}), in completion order.
         """
 
-    def close(self) -> None:  # noqa: B027 - optional hook
+    def close(self) -> None:
         """Release the executor's resources (cluster, connections)."""
 
-    def __enter__(self) -> "Executor":
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
 
 
 class SerialExecutor(Executor):
@@ -312,9 +312,9 @@ def run_study(
           f"{report.stored_before} stored in {folder}, {len(todo)} to compute", file=stream)
     if todo:
         by_key = {p.key: p for p in todo}
+        shipped = study.scenario_source if study.scenario_source in shipped_scenarios() else ""
         tasks = [PointTask(p.key, study.scenario_text, str(study.scenario_path), tuple(study.overrides.items()),
-                           tuple(p.params.items())) for p in todo]
-        progress = StudyProgress(len(todo), stream, study.name)
+                           tuple(p.params.items()), shipped_name=shipped) for p in todo]
         previous = signal.getsignal(signal.SIGTERM)
         try:
             if previous in (signal.SIG_DFL, None):
@@ -329,6 +329,7 @@ def run_study(
                 print(f"dask dashboard: {executor.dashboard}", file=stream, flush=True)
             if on_executor is not None:
                 on_executor(executor)
+            progress = StudyProgress(len(todo), stream, study.name)
             for result in executor.run(tasks):
                 point = by_key[result["key"]]
                 store.put(_record(study, point, result["metrics"]))

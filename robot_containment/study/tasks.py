@@ -51,6 +51,8 @@ class PointTask:
         overrides: The study's common overrides, as (dotted key, value) pairs.
         params: The point's parameters, as (dotted key, value) pairs.
         package_version: The client's package version (the worker refuses another).
+        shipped_name: The scenario's shipped name ("" if not shipped): the worker then resolves the
+            scenario's relative paths against its own installed copy.
     """
 
     key: str
@@ -59,6 +61,7 @@ class PointTask:
     overrides: tuple[tuple[str, Any], ...]
     params: tuple[tuple[str, Any], ...]
     package_version: str = __version__
+    shipped_name: str = ""
 
 
 def run_point(task: PointTask) -> dict[str, Any]:
@@ -80,7 +83,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
             raise RuntimeError(f"this worker has robot_containment {__version__}, the client {task.package_version}; "
                                "install the same version on every worker")
         data = scenario_data(task.scenario_text, dict(task.overrides), dict(task.params))
-        scenario = parse_scenario(data, Path(task.scenario_path))
+        scenario = parse_scenario(data, _scenario_path(task))
         outcome = run_scenario(scenario)
         metrics = outcome_metrics(outcome)
     except Exception as exc:  # noqa: BLE001 - a failed point is recorded with its message, not dropped
@@ -90,6 +93,14 @@ def run_point(task: PointTask) -> dict[str, Any]:
             message += f" (at {Path(frame.filename).name}:{frame.lineno})"
         metrics = {"status": "failed", "error": message, "wall_time_s": math.nan, "n_warnings": 0, "warnings": ""}
     return {"key": task.key, "metrics": metrics}
+
+
+def _scenario_path(task: PointTask) -> Path:
+    if task.shipped_name:
+        from ..scenario.loading import shipped_scenarios
+
+        return shipped_scenarios().get(task.shipped_name, Path(task.scenario_path))
+    return Path(task.scenario_path)
 
 
 def _package_errors() -> tuple[type[BaseException], ...]:

@@ -46,9 +46,8 @@ def command(*args: str) -> list[str]:
 
 def start(*args: str, cwd: Path) -> subprocess.Popen:
     """Start the study command in the background, output to files in `cwd`."""
-    out = open(cwd / "stdout.txt", "w")
-    err = open(cwd / "stderr.txt", "w")
-    return subprocess.Popen(command(*args), cwd=cwd, stdout=out, stderr=err, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    with open(cwd / "stdout.txt", "w") as out, open(cwd / "stderr.txt", "w") as err:
+        return subprocess.Popen(command(*args), cwd=cwd, stdout=out, stderr=err, env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
 
 def descendants(pid: int) -> list[psutil.Process]:

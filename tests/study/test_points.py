@@ -94,7 +94,7 @@ def test_duplicate_grid_values_run_once(tmp_path: Path) -> None:
 
 
 def test_per_link_sizes_come_from_the_built_robots(tmp_path: Path) -> None:
-    study, robots, _ = prepare(write_study(tmp_path, "[overrides]\nduration = 0.05\n"))
+    _, robots, _ = prepare(write_study(tmp_path, "[overrides]\nduration = 0.05\n"))
     assert [(r.name, r.prefix, r.role, r.links, r.joints) for r in robots] == [
         ("L1", "leaders[0]", "leader", 3, 3), ("L2", "leaders[1]", "leader", 3, 3),
         ("L3", "leaders[2]", "leader", 3, 3), ("F", "follower", "follower", 3, 3)]

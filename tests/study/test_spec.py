@@ -34,8 +34,8 @@ def refused(tmp_path: Path, body: str) -> StudyError:
         ('[grid]\n"dt.fine" = [1.0]\n', "dt.fine", "not a table"),
         ('[grid]\n"follower.sigma" = [1.0, -2.0]\n', "grid.follower.sigma", "must be > 0"),
         ('[grid]\n"follower.sigma" = 2.0\n', "grid.follower.sigma", "non-empty list"),
-        ('[grid]\n"defaults.phi" = [1.0]\n[overrides]\n"follower.phi" = 1.0\n"leaders[0].phi" = 1.0\n'
-         '"leaders[1].phi" = 1.0\n"leaders[2].phi" = 1.0\n', "grid.defaults.phi", "changes nothing"),
+        (('[grid]\n"defaults.phi" = [1.0]\n[overrides]\n"follower.phi" = 1.0\n"leaders[0].phi" = 1.0\n'
+          '"leaders[1].phi" = 1.0\n"leaders[2].phi" = 1.0\n'), "grid.defaults.phi", "changes nothing"),
         ('[overrides]\n"follower.colour" = 1\n', "overrides", "unknown key"),
         ('[draws]\nsamples = 4\nseed = 1\n[draws.keys]\n"follower.phi" = { distribution = "uniform", center = 1.0, spread = -0.1 }\n',
          "draws.keys.follower.phi.spread", "negative"),

@@ -53,7 +53,7 @@ def test_foreign_point_file_is_refused_naming_it(tmp_path: Path) -> None:
     path = write_study(tmp_path, GRID_4)
     out = tmp_path / "out"
     run_study(path, out, workers=0, figures=False)
-    victim = sorted((out / "points").glob("*.json"))[0]
+    victim = min((out / "points").glob("*.json"))
     victim.write_text('{"hello": 1}')
     with pytest.raises(OutputError, match=victim.name):
         run_study(path, out, workers=0, figures=False)
@@ -76,7 +76,7 @@ def test_figures_show_the_table(tmp_path: Path) -> None:
     report = run_study(path, tmp_path / "out", workers=0)
     names = sorted(p.name for p in (tmp_path / "out" / "figures").iterdir())
     assert names == ["grid.png", "overview.png"]
-    fig, ax = _pyplot().subplots()
+    _, ax = _pyplot().subplots()
     image = _heatmap(ax, report.table, ["follower.sigma", "follower.phi"], "F.error_final", "e")
     table = report.table.set_index(["param:follower.sigma", "param:follower.phi"])["F.error_final"]
     expected = np.array([[table[(s, p)] for p in (0.5, 1.0)] for s in (0.5, 2.0)])
