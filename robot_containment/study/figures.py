@@ -128,9 +128,8 @@ def write_figures(store: StudyStore, table: Any, study: Study, robots: list[Robo
         return files
     grid_rows = ok[ok["kind"].isin(["grid", "grid+draw"])]
     grid_keys = [k for k in study.grid if f"param:{k}" in ok.columns and _numeric(ok[f"param:{k}"])]
-    heat = None
     if len(grid_rows) and grid_keys:
-        fig, heat = _grid_figure(grid_rows, grid_keys, metrics)
+        fig, _ = _grid_figure(grid_rows, grid_keys, metrics)
         files.append(_save(store, fig, "grid.png"))
     draw_rows = ok[ok["kind"].isin(["draw", "grid+draw"])]
     sizes = perturbation_sizes(draw_rows, study, robots) if len(draw_rows) else {}
@@ -138,11 +137,9 @@ def write_figures(store: StudyStore, table: Any, study: Study, robots: list[Robo
         if sizes:
             files.append(_save(store, _scatter_figure(draw_rows, sizes, robots), "draws_scatter.png"))
         files.append(_save(store, _histogram_figure(draw_rows, metrics), "draws_hist.png"))
-        files.append(_save(store, _overview_figure(study, draw_rows, sizes, robots, grid_rows, grid_keys, metrics),
-                           "overview.png"))
-    elif heat is not None:
-        files.append(_save(store, _overview_figure(study, draw_rows, sizes, robots, grid_rows, grid_keys, metrics),
-                           "overview.png"))
+    overview = _overview_figure(study, draw_rows, sizes, robots, grid_rows, grid_keys, metrics)
+    if overview is not None:
+        files.append(_save(store, overview, "overview.png"))
     return files
 
 
@@ -281,6 +278,8 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
         panels += ["scatter_leaders", "scatter_follower", "hist"]
     if len(grid) and len(grid_keys) == 2 and follower is not None:
         panels.append("heat")
+    if not panels:
+        return None
     fig, axes = plt.subplots(1, max(len(panels), 1), figsize=(4.8 * max(len(panels), 1), 3.9), squeeze=False)
     name = next(iter(sizes), None)
     outside = _outside(draws) if len(draws) else np.zeros(0, dtype=bool)

@@ -125,6 +125,14 @@ def _worker_version() -> str:
     return version
 
 
+def _check_address(scheduler: str) -> None:
+    import re
+
+    if not re.fullmatch(r"(tcp|tls)://[^\s/:]+(:\d+)?|(tcp|tls)://\[[0-9a-fA-F:]+\](:\d+)?", scheduler):
+        raise StudyError(f"--scheduler {scheduler!r}: give an address like tcp://127.0.0.1:8786", key="--scheduler",
+                         value=scheduler)
+
+
 class DaskExecutor(Executor):
     """Runs tasks on a Dask cluster: a new loopback-only `LocalCluster`, or a running one by address.
 
@@ -134,7 +142,7 @@ class DaskExecutor(Executor):
         dashboard: The dashboard's address, or None.
     """
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None, timeout_s: float = 30.0) -> None:
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, timeout_s: float = 10.0) -> None:
         """Start or connect to a cluster.
 
         Args:
@@ -149,9 +157,7 @@ class DaskExecutor(Executor):
 
         self.cluster = None
         if scheduler is not None:
-            if not scheduler.startswith(("tcp://", "tls://")):
-                raise StudyError(f"--scheduler {scheduler!r}: give an address like tcp://127.0.0.1:8786",
-                                 key="--scheduler", value=scheduler)
+            _check_address(scheduler)
             try:
                 self.client = Client(scheduler, timeout=timeout_s)
             except (OSError, TimeoutError) as exc:
@@ -261,8 +267,11 @@ def _check_metrics(study: Study, robots: list[RobotInfo]) -> None:
     known = metric_names(robots, any(r.role == "follower" for r in robots))
     for pattern in study.metrics:
         if not any(fnmatch.fnmatchcase(name, pattern) or fnmatch.fnmatchcase(pattern, name) for name in known):
-            raise StudyError(f"{study.path}: metrics: '{pattern}' matches no metric; known metrics are {known}",
-                             key="metrics", value=pattern)
+            from .tasks import ROBOT_METRICS, TEAM_METRICS
+
+            raise StudyError(f"{study.path}: metrics: '{pattern}' matches no metric; metrics are R.<name> for R in "
+                             f"{[r.name for r in robots]} and <name> in {[*ROBOT_METRICS, 'error_at_<t>s']}, and "
+                             f"{list(TEAM_METRICS)} (patterns like 'F.*' work)", key="metrics", value=pattern)
 
 
 def run_study(
@@ -302,6 +311,8 @@ def run_study(
         raise StudyError("give either --workers or --scheduler, not both", key="--workers", value=workers)
     if workers is not None and workers < 0:
         raise StudyError(f"--workers {workers}: give 0 (serial, in process) or a positive number", key="--workers", value=workers)
+    if scheduler is not None:
+        _check_address(scheduler)
     study, robots, points = prepare(study)
     folder = Path(out) if out is not None else Path("studies") / study.name
     store = StudyStore(folder, study.name, study.text)
