@@ -86,6 +86,10 @@ def run(args: argparse.Namespace) -> int:
           f"({report.computed} computed now, {report.stored_before} stored before)")
     for path in report.files:
         print(f"  {path}")
+    from .figures import describe
+
+    for line in describe(table, report.robots):
+        print(line)
     if report.failed:
         failed = table[table["status"] != "ok"]
         for _, row in failed.head(5).iterrows():

@@ -314,3 +314,35 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
     fig.suptitle(f"study '{study.name}' on '{study.scenario_source}'")
     fig.tight_layout()
     return fig
+
+
+def describe(table: Any, robots: list[RobotInfo]) -> list[str]:
+    """A few lines in numbers: per kind of point, the steady errors and how many leave the hull.
+
+    Args:
+        table: The results table.
+        robots: The study's robots.
+
+    Returns:
+        Lines of text (no trailing newlines).
+    """
+    lines: list[str] = []
+    ok = table[table["status"] == "ok"]
+    follower = next((r for r in robots if r.role == "follower"), None)
+    for kinds, title in ((("grid",), "grid"), (("draw", "grid+draw"), "draws"), (("nominal",), "nominal")):
+        rows = ok[ok["kind"].isin(kinds)]
+        if not len(rows):
+            continue
+        parts = []
+        for robot in robots:
+            column = f"{robot.name}.error_rms_second_half"
+            if column in rows:
+                values = rows[column].to_numpy(dtype=float)
+                parts.append(f"{robot.name} {np.median(values) * 1e3:.3g} [{values.min() * 1e3:.3g}, {values.max() * 1e3:.3g}]")
+        lines.append(f"{title} ({len(rows)} points): |e| RMS over the 2nd half, median [min, max] in mm: " + ", ".join(parts))
+        if follower is not None and "outside_hull_final" in rows:
+            outside = rows["outside_hull_final"].astype(bool)
+            dist = rows["hull_distance_final"].to_numpy(dtype=float) * 1e3
+            lines.append(f"  follower more than 1 mm outside the leaders' hull at the end: {int(outside.sum())} of {len(rows)}"
+                         f" (final distance median {np.median(dist):.3g} mm, max {dist.max():.3g} mm)")
+    return lines

@@ -224,11 +224,13 @@ class StudyReport:
         files: The table and figure files written.
         dashboard: The cluster's dashboard address, or None.
         interrupted: Whether the run was stopped before every point finished.
+        robots: The scenario's robots (names, links, joints).
     """
 
     study: Study
     out: Path
     points: list[Point]
+    robots: list[RobotInfo] = field(default_factory=list)
     stored_before: int = 0
     computed: int = 0
     failed: int = 0
@@ -318,7 +320,7 @@ def run_study(
     store = StudyStore(folder, study.name, study.text)
     stored = store.load()
     todo = [p for p in points if p.key not in stored or (retry_failed and stored[p.key]["metrics"].get("status") != "ok")]
-    report = StudyReport(study, folder, points, stored_before=len(points) - len(todo))
+    report = StudyReport(study, folder, points, robots, stored_before=len(points) - len(todo))
     print(f"study '{study.name}': {len(points)} points on scenario '{study.scenario_source}'; "
           f"{report.stored_before} stored in {folder}, {len(todo)} to compute", file=stream)
     if todo:
