@@ -338,11 +338,16 @@ def describe(table: Any, robots: list[RobotInfo]) -> list[str]:
             column = f"{robot.name}.error_rms_second_half"
             if column in rows:
                 values = rows[column].to_numpy(dtype=float)
-                parts.append(f"{robot.name} {np.median(values) * 1e3:.3g} [{values.min() * 1e3:.3g}, {values.max() * 1e3:.3g}]")
+                parts.append(f"{robot.name} {_mm(np.median(values))} [{_mm(values.min())}, {_mm(values.max())}]")
         lines.append(f"{title} ({len(rows)} points): |e| RMS over the 2nd half, median [min, max] in mm: " + ", ".join(parts))
         if follower is not None and "outside_hull_final" in rows:
             outside = rows["outside_hull_final"].astype(bool)
             dist = rows["hull_distance_final"].to_numpy(dtype=float) * 1e3
             lines.append(f"  follower more than 1 mm outside the leaders' hull at the end: {int(outside.sum())} of {len(rows)}"
-                         f" (final distance median {np.median(dist):.3g} mm, max {dist.max():.3g} mm)")
+                         f" (final distance median {_mm(np.median(dist) / 1e3)} mm, max {_mm(dist.max() / 1e3)} mm)")
     return lines
+
+
+def _mm(value_m: float) -> str:
+    value = value_m * 1e3
+    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.3g}"
