@@ -58,8 +58,8 @@ def key_metrics(table: Any, robots: list[RobotInfo]) -> list[tuple[str, str]]:
     wanted: list[tuple[str, str]] = []
     if follower is not None:
         wanted += [(f"{follower.name}.error_rms_second_half", f"{follower.name} |e_F| RMS, 2nd half [m]"),
-                   ("hull_distance_rms_second_half", "distance to hull, RMS 2nd half [m]"),
-                   ("within_1mm_of_hull_from_s", "within 1 mm of hull from [s]"),
+                   (f"{follower.name}.hull_distance_rms_second_half", f"{follower.name} distance to hull, RMS 2nd half [m]"),
+                   (f"{follower.name}.within_1mm_of_hull_from_s", f"{follower.name} within 1 mm of hull from [s]"),
                    (f"{follower.name}.saturated_fraction", f"{follower.name} saturated fraction (worst joint)")]
     for robot in robots:
         if robot.role == "leader":
@@ -199,7 +199,7 @@ def _heatmap(ax: Any, rows: Any, keys: list[str], column: str, label: str) -> An
         for j in range(data.shape[1]):
             value = data[i, j]
             if not np.isfinite(value):
-                text, colour = ("never" if column.startswith("within") else "n/a"), "black"
+                text, colour = ("never" if ".within" in column else "n/a"), "black"
             else:
                 text, colour = f"{value:.3g}", "black" if value > 0.5 * (low + high) else "white"
             ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour)
@@ -207,9 +207,10 @@ def _heatmap(ax: Any, rows: Any, keys: list[str], column: str, label: str) -> An
     return image
 
 
-def _outside(rows: Any) -> Any:
-    if "outside_hull_final" in rows.columns:
-        return rows["outside_hull_final"].astype(bool).to_numpy()
+def _outside(rows: Any, follower: RobotInfo | None) -> Any:
+    column = f"{follower.name}.outside_hull_final" if follower is not None else ""
+    if column in rows.columns:
+        return rows[column].astype(bool).to_numpy()
     return np.zeros(len(rows), dtype=bool)
 
 
@@ -220,9 +221,9 @@ def _scatter_figure(rows: Any, sizes: dict[str, dict[str, Any]], robots: list[Ro
     panels = [("leaders", "leaders' |e| RMS, 2nd half [m]")]
     if follower is not None:
         panels += [(f"{follower.name}.error_rms_second_half", f"{follower.name} |e_F| RMS, 2nd half [m]"),
-                   ("hull_distance_rms_second_half", "distance to the leaders' hull, RMS 2nd half [m]")]
+                   (f"{follower.name}.hull_distance_rms_second_half", "distance to the leaders' hull, RMS 2nd half [m]")]
     fig, axes = plt.subplots(len(sizes), len(panels), figsize=(4.6 * len(panels), 3.6 * len(sizes)), squeeze=False)
-    outside = _outside(rows)
+    outside = _outside(rows, follower)
     for row_axes, (name, per_robot) in zip(axes, sizes.items()):
         for ax, (column, label) in zip(row_axes, panels):
             if column == "leaders":
@@ -258,7 +259,7 @@ def _histogram_figure(rows: Any, metrics: list[tuple[str, str]]) -> Any:
         never = int((~np.isfinite(values)).sum())
         ax.set_xlabel(label + (f"  ({never} never)" if never else ""))
         ax.set_ylabel("points")
-        if column.startswith("hull_distance"):
+        if ".hull_distance" in column:
             ax.axvline(1e-3, color=OUTSIDE_COLOR, lw=1, label="1 mm")
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
@@ -282,7 +283,7 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
         return None
     fig, axes = plt.subplots(1, max(len(panels), 1), figsize=(4.8 * max(len(panels), 1), 3.9), squeeze=False)
     name = next(iter(sizes), None)
-    outside = _outside(draws) if len(draws) else np.zeros(0, dtype=bool)
+    outside = _outside(draws, follower) if len(draws) else np.zeros(0, dtype=bool)
     for ax, panel in zip(axes.flat, panels):
         if panel == "scatter_leaders" and name is not None:
             for robot in robots:
@@ -295,21 +296,22 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
             ax.legend(fontsize=7)
         elif panel == "scatter_follower" and name is not None and follower is not None and follower.name in sizes[name]:
             x = sizes[name][follower.name]
-            y = draws["hull_distance_rms_second_half"].to_numpy()
+            y = draws[f"{follower.name}.hull_distance_rms_second_half"].to_numpy()
             ax.scatter(x[~outside], y[~outside], s=10, color=INSIDE_COLOR, label="inside the hull at the end")
             ax.scatter(x[outside], y[outside], s=10, color=OUTSIDE_COLOR, label="outside (> 1 mm) at the end")
             ax.set_xlabel(_label(name) + f" ({follower.name})")
             ax.set_ylabel("distance to the leaders' hull, RMS 2nd half [m]")
             ax.legend(fontsize=7)
-        elif panel == "hist" and "hull_distance_final" in draws.columns:
-            values = draws["hull_distance_final"].to_numpy(dtype=float)
+        elif panel == "hist" and follower is not None and f"{follower.name}.hull_distance_final" in draws.columns:
+            values = draws[f"{follower.name}.hull_distance_final"].to_numpy(dtype=float)
             ax.hist(values * 1e3, bins=20, color=INSIDE_COLOR)
             ax.axvline(1.0, color=OUTSIDE_COLOR, lw=1, label="1 mm")
             ax.set_xlabel("follower's final distance to the hull [mm]")
             ax.set_ylabel("random plants")
             ax.legend(fontsize=7)
         elif panel == "heat":
-            _heatmap(ax, grid, grid_keys, "hull_distance_rms_second_half", "hull distance RMS, 2nd half [m] (nominal plant)")
+            _heatmap(ax, grid, grid_keys, f"{follower.name}.hull_distance_rms_second_half",
+                     f"{follower.name} hull distance RMS, 2nd half [m] (nominal plant)")
         ax.grid(alpha=0.3)
     fig.suptitle(f"study '{study.name}' on '{study.scenario_source}'")
     fig.tight_layout()
@@ -340,11 +342,13 @@ def describe(table: Any, robots: list[RobotInfo]) -> list[str]:
                 values = rows[column].to_numpy(dtype=float)
                 parts.append(f"{robot.name} {_mm(np.median(values))} [{_mm(values.min())}, {_mm(values.max())}]")
         lines.append(f"{title} ({len(rows)} points): |e| RMS over the 2nd half, median [min, max] in mm: " + ", ".join(parts))
-        if follower is not None and "outside_hull_final" in rows:
-            outside = rows["outside_hull_final"].astype(bool)
-            dist = rows["hull_distance_final"].to_numpy(dtype=float) * 1e3
-            lines.append(f"  follower more than 1 mm outside the leaders' hull at the end: {int(outside.sum())} of {len(rows)}"
-                         f" (final distance median {_mm(np.median(dist) / 1e3)} mm, max {_mm(dist.max() / 1e3)} mm)")
+        for robot in robots:
+            if robot.role != "follower" or f"{robot.name}.outside_hull_final" not in rows:
+                continue
+            outside = rows[f"{robot.name}.outside_hull_final"].astype(bool)
+            dist = rows[f"{robot.name}.hull_distance_final"].to_numpy(dtype=float)
+            lines.append(f"  {robot.name} more than 1 mm outside the leaders' hull at the end: {int(outside.sum())} of "
+                         f"{len(rows)} (final distance median {_mm(np.median(dist))} mm, max {_mm(dist.max())} mm)")
     return lines
 
 

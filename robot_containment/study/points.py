@@ -35,7 +35,7 @@ class RobotInfo:
 
     Attributes:
         name: The robot's name.
-        prefix: Its table in the scenario data: "leaders[i]" or "follower".
+        prefix: Its table in the scenario data: "leaders[i]", "follower" or "followers[i]".
         role: "leader" or "follower".
         links: Number of moving links (bodies after a joint), for per-link draws.
         joints: Number of joints (velocity dimension), for per-joint draws.
@@ -176,11 +176,13 @@ def robot_layout(study: Study) -> list[RobotInfo]:
         scenario = parse_scenario(copy.deepcopy(data), study.scenario_path)
         team = scenario.build_team()
     except RobotContainmentError as exc:
+        key = getattr(exc, "key", None)
         raise StudyError(f"{study.path}: the scenario '{study.scenario_source}' with the study's [overrides] is refused: {exc}",
-                         key=getattr(exc, "key", None) or "overrides") from exc
-    prefixes = [f"leaders[{i}]" for i in range(len(team.leaders))] + (["follower"] if team.follower else [])
-    roles = ["leader"] * len(team.leaders) + (["follower"] if team.follower else [])
-    return [RobotInfo(m.name, p, r, int(m.plant.model.njoints - 1), int(m.plant.dof))
+                         key=f"overrides.{key}" if key in study.overrides else "overrides") from exc
+    prefixes = [f"leaders[{i}]" for i in range(len(team.leaders))]
+    prefixes += ["follower"] if "follower" in data else [f"followers[{i}]" for i in range(len(team.followers))]
+    roles = ["leader"] * len(team.leaders) + ["follower"] * len(team.followers)
+    return [RobotInfo(m.name, p, r, int(m.robot.model.njoints - 1), int(m.robot.dof))
             for m, p, r in zip(team.members, prefixes, roles)]
 
 
@@ -202,8 +204,9 @@ def _size(dist: Distribution, robot: RobotInfo | None, key: str) -> int | None:
     if dist.per in ("point", "robot"):
         return None
     if robot is None:
-        raise StudyError(f"{dist.key}.per: '{dist.per}' needs a robot, but '{key}' does not start with 'leaders[i].' or "
-                         "'follower.'; use per = \"point\" or a robot's key", key=f"{dist.key}.per", value=dist.per)
+        raise StudyError(f"{dist.key}.per: '{dist.per}' needs a robot, but '{key}' does not start with 'leaders[i].', "
+                         "'follower.' or 'followers[i].'; use per = \"point\" or a robot's key", key=f"{dist.key}.per",
+                         value=dist.per)
     return robot.links if dist.per == "link" else robot.joints
 
 
@@ -343,7 +346,7 @@ def _check_defaults_key(study: Study, base: dict[str, Any], key: str) -> None:
     path = split_key(key)
     if len(path) < 2 or path[0] != "defaults" or not isinstance(path[1], str):
         return
-    tables = [t for t in base.get("leaders", []) if isinstance(t, dict)]
+    tables = [t for t in [*base.get("leaders", []), *base.get("followers", [])] if isinstance(t, dict)]
     if isinstance(base.get("follower"), dict):
         tables.append(base["follower"])
     if tables and all(path[1] in t for t in tables):

@@ -38,7 +38,7 @@ from ..scenario.loading import shipped_scenarios
 from .points import Point, RobotInfo, expand, robot_layout, validate_points
 from .spec import Study, load_study
 from .store import StudyStore
-from .tasks import ALWAYS, PointTask, metric_names, run_point
+from .tasks import ALWAYS, PointTask, failed_metrics, metric_names, run_point
 
 LOOPBACK = "127.0.0.1"
 
@@ -190,9 +190,8 @@ class DaskExecutor(Executor):
                 try:
                     yield future.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record, do not drop
-                    yield {"key": task.key, "metrics": {
-                        "status": "failed", "wall_time_s": math.nan, "n_warnings": 0, "warnings": "",
-                        "error": f"{type(exc).__name__}: {exc} (the point's worker died repeatedly; rerun with --retry-failed)"}}
+                    yield {"key": task.key, "metrics": failed_metrics(
+                        f"{type(exc).__name__}: {exc} (the point's worker died repeatedly; rerun with --retry-failed)")}
                 finally:
                     future.release()
         finally:
@@ -266,14 +265,15 @@ def _check_metrics(study: Study, robots: list[RobotInfo]) -> None:
 
     if study.metrics is None:
         return
-    known = metric_names(robots, any(r.role == "follower" for r in robots))
+    known = metric_names(robots)
     for pattern in study.metrics:
         if not any(fnmatch.fnmatchcase(name, pattern) or fnmatch.fnmatchcase(pattern, name) for name in known):
-            from .tasks import ROBOT_METRICS, TEAM_METRICS
+            from .tasks import FOLLOWER_METRICS, ROBOT_METRICS, TEAM_METRICS
 
             raise StudyError(f"{study.path}: metrics: '{pattern}' matches no metric; metrics are R.<name> for R in "
-                             f"{[r.name for r in robots]} and <name> in {[*ROBOT_METRICS, 'error_at_<t>s']}, and "
-                             f"{list(TEAM_METRICS)} (patterns like 'F.*' work)", key="metrics", value=pattern)
+                             f"{[r.name for r in robots]} and <name> in {[*ROBOT_METRICS, 'error_at_<t>s']}, for followers "
+                             f"also {list(FOLLOWER_METRICS)}, and {list(TEAM_METRICS)} (patterns like 'F.*' work)",
+                             key="metrics", value=pattern)
 
 
 def run_study(

@@ -25,7 +25,7 @@ study file) and says which scenario keys vary from point to point:
     [draws.keys]                    # any other scenario key, drawn once per point
     "sensor_noise.seed" = { distribution = "seed" }
 
-    metrics = ["F.*", "hull_distance_final"]   # (top level) kept in the table; default: all
+    metrics = ["F.*", "L1.error_final"]   # (top level) kept in the table; default: all
 
 Keys are dotted paths into the scenario's TOML data: ``dt``, ``defaults.phi``, ``follower.sigma``,
 ``leaders[1].q0``. In ``[overrides]`` a table value merges key by key (TOML turns

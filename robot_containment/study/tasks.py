@@ -11,11 +11,14 @@ Metric names (R is a robot's name; lengths in m, times in s, torques in N m):
 - ``R.max_commanded_torque``, ``R.saturated_fraction`` (largest over joints), ``R.first_unsaturated_s``,
   ``R.joint_limit_violation`` [rad], ``R.min_manipulability``, ``R.stability_margin_after_1s``
   (bound (10) minus phi_max after t = 1 s; negative: (10) violated);
-- ``hull_distance_final``, ``hull_distance_max_after_1s``, ``hull_distance_rms_second_half``,
-  ``within_1mm_of_hull_from_s`` (NaN: never stays within 1 mm), ``outside_hull_final`` (more than
-  1 mm from the leaders' hull at the end), ``containment_error_final``;
-- ``balance_residual_max`` (storage-function balance, SPEC section 2), ``V_final``;
-- ``wall_time_s`` (simulation only), ``status`` ("ok" or "failed"), ``error``, ``n_warnings``, ``warnings``.
+- per follower F: ``F.hull_distance_final``, ``F.hull_distance_max_after_1s``,
+  ``F.hull_distance_rms_second_half`` (distance to the leaders' convex hull), ``F.within_1mm_of_hull_from_s``
+  (NaN: never stays within 1 mm), ``F.outside_hull_final`` (more than 1 mm from the hull at the end),
+  ``F.containment_error_final``, ``F.closed_form_distance_final``;
+- ``balance_residual_max``, ``balance_residual_relative`` (storage-function balance, SPEC section 2),
+  ``accuracy_ok``, ``V_final``;
+- ``wall_time_s`` (simulation only), ``status`` ("ok" or "failed"), ``error``, ``n_warnings``, ``warnings``
+  (while building and running), ``flags`` (the summary's flags: a violated bound (10), an inaccurate run).
 """
 
 from __future__ import annotations
@@ -34,10 +37,11 @@ HULL_TOLERANCE_M = 1e-3
 ROBOT_METRICS = ("error_final", "error_rms_second_half", "error_max_second_half", "max_commanded_torque",
                  "saturated_fraction", "first_unsaturated_s", "joint_limit_violation", "min_manipulability",
                  "stability_margin_after_1s")
-TEAM_METRICS = ("hull_distance_final", "hull_distance_max_after_1s", "hull_distance_rms_second_half",
-                "within_1mm_of_hull_from_s", "outside_hull_final", "containment_error_final",
-                "balance_residual_max", "V_final")
-ALWAYS = ("status", "error", "wall_time_s", "n_warnings", "warnings")
+FOLLOWER_METRICS = ("hull_distance_final", "hull_distance_max_after_1s", "hull_distance_rms_second_half",
+                    "within_1mm_of_hull_from_s", "outside_hull_final", "containment_error_final",
+                    "closed_form_distance_final")
+TEAM_METRICS = ("balance_residual_max", "balance_residual_relative", "accuracy_ok", "V_final")
+ALWAYS = ("status", "error", "wall_time_s", "n_warnings", "warnings", "flags")
 
 
 @dataclass(frozen=True)
@@ -91,8 +95,20 @@ def run_point(task: PointTask) -> dict[str, Any]:
         frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         if frame is not None and not isinstance(exc, _package_errors()):
             message += f" (at {Path(frame.filename).name}:{frame.lineno})"
-        metrics = {"status": "failed", "error": message, "wall_time_s": math.nan, "n_warnings": 0, "warnings": ""}
+        metrics = failed_metrics(message)
     return {"key": task.key, "metrics": metrics}
+
+
+def failed_metrics(message: str) -> dict[str, Any]:
+    """The metrics of a point that could not run.
+
+    Args:
+        message: Why (names the exception).
+
+    Returns:
+        status "failed", the message, and empty values for the other always-present columns.
+    """
+    return {"status": "failed", "error": message, "wall_time_s": math.nan, "n_warnings": 0, "warnings": "", "flags": ""}
 
 
 def _scenario_path(task: PointTask) -> Path:
@@ -122,12 +138,13 @@ def outcome_metrics(outcome: Any) -> dict[str, Any]:
     Returns:
         ``{name: value}`` (floats, ints, bools, strings).
     """
-    from ..analysis.metrics import containment
+    from ..analysis.summary import containment
 
     result, summary = outcome.result, outcome.summary
     t = result.t
     late = _second_half(t)
     out: dict[str, Any] = {}
+    per_follower = containment(result)
     for log, robot in zip(result.robots, summary["robots"]):
         name = log.name
         norms = np.linalg.norm(log.e, axis=1)
@@ -144,37 +161,39 @@ def outcome_metrics(outcome: Any) -> dict[str, Any]:
         out[f"{name}.min_manipulability"] = float(robot["min_manipulability"])
         after = robot["stability_bound"]["after_1s"]
         out[f"{name}.stability_margin_after_1s"] = float(after["bound"] - after["phi_max"])
-    cont = containment(result)
-    if cont is not None:
-        dist = cont["hull_distance"]
-        out["hull_distance_final"] = float(dist[-1])
-        after_1s = cont["hull_distance_max_after_1s"]
-        out["hull_distance_max_after_1s"] = math.nan if after_1s is None else float(after_1s)
-        out["hull_distance_rms_second_half"] = float(np.sqrt(np.mean(dist[late] ** 2)))
-        settle = cont["within_1mm_of_hull_from_s"]
-        out["within_1mm_of_hull_from_s"] = math.nan if settle is None else float(settle)
-        out["outside_hull_final"] = bool(dist[-1] > HULL_TOLERANCE_M)
-        out["containment_error_final"] = float(cont["containment_error_final"])
+        if name in per_follower:
+            cont = per_follower[name]
+            dist = cont["hull_distance"]
+            out[f"{name}.hull_distance_final"] = float(dist[-1])
+            after_1s = cont["hull_distance_max_after_1s"]
+            out[f"{name}.hull_distance_max_after_1s"] = math.nan if after_1s is None else float(after_1s)
+            out[f"{name}.hull_distance_rms_second_half"] = float(np.sqrt(np.mean(dist[late] ** 2)))
+            settle = cont["within_1mm_of_hull_from_s"]
+            out[f"{name}.within_1mm_of_hull_from_s"] = math.nan if settle is None else float(settle)
+            out[f"{name}.outside_hull_final"] = bool(dist[-1] > HULL_TOLERANCE_M)
+            out[f"{name}.containment_error_final"] = float(cont["containment_error_final"])
+            out[f"{name}.closed_form_distance_final"] = float(cont["closed_form_distance_final"])
     storage = summary["storage_function"]
     out["balance_residual_max"] = float(storage["balance_residual_max"])
+    out["balance_residual_relative"] = float(storage["balance_residual_relative"])
+    out["accuracy_ok"] = bool(summary["accuracy"]["ok"])
     out["V_final"] = float(storage["V_final"])
     messages = list(dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in outcome.warnings))
     out.update(status="ok", error="", wall_time_s=float(outcome.wall_time_s), n_warnings=len(outcome.warnings),
-               warnings=" | ".join(messages))
+               warnings=" | ".join(messages), flags=" | ".join(f"{f['kind']}: {f['message']}" for f in summary["flags"]))
     return out
 
 
-def metric_names(robots: list[Any], has_follower: bool = True) -> list[str]:
+def metric_names(robots: list[Any]) -> list[str]:
     """Every metric name a study of these robots produces (per-time errors as ``R.error_at_*s``).
 
     Args:
-        robots: `points.RobotInfo` objects (their `name`).
-        has_follower: Whether the containment metrics exist.
+        robots: `points.RobotInfo` objects (their `name` and `role`).
 
     Returns:
         The names, per robot first.
     """
     names = [f"{r.name}.{m}" for r in robots for m in ROBOT_METRICS]
     names += [f"{r.name}.error_at_*s" for r in robots]
-    team = [m for m in TEAM_METRICS if has_follower or m in ("balance_residual_max", "V_final")]
-    return names + team + list(ALWAYS)
+    names += [f"{r.name}.{m}" for r in robots if r.role == "follower" for m in FOLLOWER_METRICS]
+    return names + list(TEAM_METRICS) + list(ALWAYS)
