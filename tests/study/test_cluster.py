@@ -46,7 +46,7 @@ def stored_points(out: Path) -> list[Path]:
 
 
 def test_two_worker_local_cluster_gives_the_serial_table_bit_for_bit(tmp_path: Path) -> None:
-    # 4 grid points (2 of them fail at run time: a control period that is not a multiple of dt) + 2 draws
+    # 4 grid points (2 of them fail at run time: a control period that is not a multiple of dt) + 2 random plants
     path = write_study(tmp_path, """
         combine = "separate"
         [overrides]
@@ -57,6 +57,9 @@ def test_two_worker_local_cluster_gives_the_serial_table_bit_for_bit(tmp_path: P
         [draws]
         samples = 2
         seed = 3
+        [draws.plant]
+        mass_scale = { distribution = "uniform", center = 1.0, spread = 0.2, per = "link" }
+        viscous_friction = { distribution = "uniform", low = 0.0, high = 0.05, per = "joint" }
         [draws.keys]
         "follower.lam" = { distribution = "uniform", low = 0.5, high = 1.5 }
         """)

@@ -107,3 +107,62 @@ def test_the_shipped_study_loads(tmp_path: Path) -> None:
     assert study.draws.plant["mass_scale"].per == "link"
     assert (study.draws.plant["mass_scale"].low, study.draws.plant["mass_scale"].high) == (0.8, 1.2)
     assert len(study.grid["follower.sigma"]) * len(study.grid["follower.phi"]) == 9
+
+
+PLANT = """
+[overrides]
+duration = 0.2
+[draws]
+samples = 2
+seed = 11
+robots = {robots}
+[draws.plant]
+mass_scale = {{ distribution = "{kind}", {args}, per = "link" }}
+"""
+
+
+def test_plant_draws_are_per_robot_and_per_link(tmp_path: Path) -> None:
+    _, _, points = prepare(write_study(tmp_path, PLANT.format(robots='["L2", "F"]', kind="uniform",
+                                                              args="low = 0.8, high = 1.2")))
+    assert [sorted(p.params) for p in points] == [["follower.plant.mass_scale", "leaders[1].plant.mass_scale"]] * 2
+    for point in points:
+        for value in point.params.values():
+            assert len(value) == 3 and all(0.8 <= v <= 1.2 for v in value)
+    # the two robots draw independently
+    assert points[0].params["follower.plant.mass_scale"] != points[0].params["leaders[1].plant.mass_scale"]
+
+
+def test_a_plant_draw_reaches_the_simulated_plant_only(tmp_path: Path) -> None:
+    """Oracle: a mass scale of exactly 1 reproduces the nominal run bit for bit; 1.2 on the follower
+    changes the follower's error and leaves the leaders' runs untouched (the controllers keep the model)."""
+    from robot_containment.study.runner import run_study
+
+    nominal = run_study(write_study(tmp_path, "[overrides]\nduration = 0.2\n", "nominal"), tmp_path / "n", workers=0,
+                        figures=False).table
+    unit = run_study(write_study(tmp_path, PLANT.format(robots='["F"]', kind="choice", args="values = [1.0]"), "unit"),
+                     tmp_path / "u", workers=0, figures=False).table
+    heavy = run_study(write_study(tmp_path, PLANT.format(robots='["F"]', kind="choice", args="values = [1.2]"), "heavy"),
+                      tmp_path / "h", workers=0, figures=False).table
+    assert list(unit["param:follower.plant.mass_scale[0]"]) == [1.0]  # two identical draws run once
+    assert unit["F.error_final"][0] == nominal["F.error_final"][0]
+    assert heavy["F.error_final"][0] != nominal["F.error_final"][0]
+    for leader in ("L1", "L2", "L3"):
+        assert heavy[f"{leader}.error_final"][0] == nominal[f"{leader}.error_final"][0]
+
+
+def test_sensor_noise_seed_and_control_delay_draws(tmp_path: Path) -> None:
+    _, _, points = prepare(write_study(tmp_path, """
+        [overrides]
+        duration = 0.05
+        control_period = 0.002
+        sensor_noise = { q = 1e-4, qd = 1e-3 }
+        [draws]
+        samples = 3
+        seed = 2
+        [draws.keys]
+        "sensor_noise.seed" = { distribution = "seed" }
+        control_delay = { distribution = "choice", values = [0, 1, 2] }
+        """))
+    seeds = [p.params["sensor_noise.seed"] for p in points]
+    assert all(isinstance(s, int) and 0 <= s < 2**31 for s in seeds) and len(set(seeds)) == 3
+    assert all(p.params["control_delay"] in (0, 1, 2) for p in points)
