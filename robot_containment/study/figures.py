@@ -330,7 +330,6 @@ def describe(table: Any, robots: list[RobotInfo]) -> list[str]:
     """
     lines: list[str] = []
     ok = table[table["status"] == "ok"]
-    follower = next((r for r in robots if r.role == "follower"), None)
     for kinds, title in ((("grid",), "grid"), (("draw", "grid+draw"), "draws"), (("nominal",), "nominal")):
         rows = ok[ok["kind"].isin(kinds)]
         if not len(rows):
