@@ -56,12 +56,14 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as folder:
         path = study_file(Path(folder), args.points, args.duration)
         times: dict[int, list[tuple[float, float]]] = {1: [], 2: []}
+        loads: list[float] = []  # other processes on the machine distort the speed-up: report the load
         for pair in range(args.pairs):
             for workers in (1, 2):
                 total, compute = timed_run(path, workers)
                 times[workers].append((total, compute))
+                loads.append(os.getloadavg()[0])
                 print(f"pair {pair + 1}/{args.pairs}, {workers} worker(s): {total:6.2f} s end to end, "
-                      f"{compute:6.2f} s computing", flush=True)
+                      f"{compute:6.2f} s computing (1-min load average after: {loads[-1]:.2f})", flush=True)
     med = {w: (statistics.median(t for t, _ in v), statistics.median(c for _, c in v)) for w, v in times.items()}
     result = {
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()},
@@ -71,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         "speedup_end_to_end": med[1][0] / med[2][0],
         "speedup_compute": med[1][1] / med[2][1],
         "runs": {str(w): v for w, v in times.items()},
+        "load_average_after_each_run": loads,
     }
     print(f"\n{args.points} points x {args.duration:g} s, medians of {args.pairs}: 1 worker {med[1][0]:.2f} s, "
           f"2 workers {med[2][0]:.2f} s end to end -> speed-up {result['speedup_end_to_end']:.2f}x "

@@ -6,6 +6,7 @@ study file) and says which scenario keys vary from point to point:
     name = "follower-gains"
     scenario = "paper-sim"
     combine = "separate"            # "product" (every grid point x every draw) or "separate"
+    metrics = ["F.*", "L1.error_final"]   # columns kept in the table (default: all; see tasks.py)
 
     [overrides]                     # applied to every point (dotted scenario keys)
     duration = 10.0                 # [s]
@@ -24,8 +25,6 @@ study file) and says which scenario keys vary from point to point:
     viscous_friction = { distribution = "uniform", low = 0.0, high = 0.05, per = "joint" }  # [N m s/rad]
     [draws.keys]                    # any other scenario key, drawn once per point
     "sensor_noise.seed" = { distribution = "seed" }
-
-    metrics = ["F.*", "L1.error_final"]   # (top level) kept in the table; default: all
 
 Keys are dotted paths into the scenario's TOML data: ``dt``, ``defaults.phi``, ``follower.sigma``,
 ``leaders[1].q0``. In ``[overrides]`` a table value merges key by key (TOML turns
@@ -413,6 +412,7 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
     overrides = flatten(overrides_table)
     for key in overrides:
         split_key(key)
+        _not_misplaced(path, "overrides", key)
 
     grid_table = data.get("grid", {})
     if not isinstance(grid_table, dict):
@@ -420,6 +420,7 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
     grid: dict[str, list[Any]] = {}
     for key, values in flatten(grid_table).items():
         split_key(key)
+        _not_misplaced(path, "grid", key)
         if not isinstance(values, list) or not values:
             raise _error(path, f"grid.{key}", f"expected a non-empty list of values, got {values!r}", values)
         grid[key] = values
@@ -457,6 +458,14 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
     )
 
 
+def _not_misplaced(path: Path | None, table: str, key: str) -> None:
+    """Refuse a study key that TOML put into [overrides] or [grid] because it came after the header."""
+    head = key.split(".")[0].split("[")[0]
+    if head in STUDY_KEYS - {"name", "description"}:
+        raise _error(path, f"{table}.{key}", f"'{head}' is a key of the study file, not of the scenario: move it above "
+                     "the first [table] of the file (TOML puts keys after a [header] into that table)", key)
+
+
 def _count(grid: dict[str, list[Any]], draws: Draws | None, combine: str) -> int:
     grid_points = math.prod(len(v) for v in grid.values()) if grid else 0
     samples = draws.samples if draws is not None else 0
@@ -485,7 +494,9 @@ def _parse_draws(path: Path | None, table: Any) -> Draws:
         raise _error(path, "draws", f"expected a table with samples, seed and distributions, got {table!r}")
     unknown = sorted(set(table) - DRAW_KEYS)
     if unknown:
-        raise _error(path, f"draws.{unknown[0]}", f"unknown key; allowed keys are {sorted(DRAW_KEYS)}", unknown[0])
+        hint = (f" ('{unknown[0]}' is a top-level key: move it above the first [table] of the file)"
+                if unknown[0] in STUDY_KEYS else "")
+        raise _error(path, f"draws.{unknown[0]}", f"unknown key; allowed keys are {sorted(DRAW_KEYS)}{hint}", unknown[0])
     for required in ("samples", "seed"):
         if required not in table:
             raise _error(path, f"draws.{required}", "missing; give the number of random points (samples) and an integer seed")

@@ -53,6 +53,7 @@ def refused(tmp_path: Path, body: str) -> StudyError:
         ('[draws]\nsamples = 2\nseed = 1\nrobots = ["F2"]\n[draws.keys]\n"follower.phi" = { distribution = "choice", values = [1.0] }\n',
          "draws.robots", "not a robot"),
         ('combine = "zip"\n', "combine", "unknown"),
+        ('[grid]\n"follower.phi" = [1.0]\nmetrics = ["F.*"]\n', "grid.metrics", "move it above the first [table]"),
     ],
 )
 def test_bad_study_is_refused_before_any_task_naming_the_key(tmp_path: Path, body: str, key: str, words: str) -> None:
