@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {path}")
     from .figures import describe
 
-    for line in describe(table, report.robots):
+    for line in describe(table, report.robots, list(report.study.grid)):
         print(line)
     if report.failed:
         failed = table[table["status"] != "ok"]

@@ -318,22 +318,35 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
     return fig
 
 
-def describe(table: Any, robots: list[RobotInfo]) -> list[str]:
-    """A few lines in numbers: per kind of point, the steady errors and how many leave the hull.
+def describe(table: Any, robots: list[RobotInfo], grid_keys: list[str] | None = None) -> list[str]:
+    """A few lines in numbers: per kind of point (and per grid value of a product), the steady errors
+    and how many points leave the hull.
 
     Args:
         table: The results table.
         robots: The study's robots.
+        grid_keys: The study's grid keys (for a product of grid and draws: one line per grid point).
 
     Returns:
         Lines of text (no trailing newlines).
     """
     lines: list[str] = []
     ok = table[table["status"] == "ok"]
-    for kinds, title in ((("grid",), "grid"), (("draw", "grid+draw"), "draws"), (("nominal",), "nominal")):
+    groups: list[tuple[str, Any]] = []
+    for kinds, title in ((("grid",), "grid"), (("draw",), "draws"), (("nominal",), "nominal")):
         rows = ok[ok["kind"].isin(kinds)]
-        if not len(rows):
-            continue
+        if len(rows):
+            groups.append((title, rows))
+    product = ok[ok["kind"] == "grid+draw"]
+    columns = [f"param:{k}" for k in (grid_keys or []) if f"param:{k}" in product.columns]
+    if len(product) and columns:
+        for values, rows in list(product.groupby(columns, sort=False))[:12]:
+            values = values if isinstance(values, tuple) else (values,)
+            label = ", ".join(f"{c[6:]} = {v}" for c, v in zip(columns, values))
+            groups.append((f"draws at {label}", rows))
+    elif len(product):
+        groups.append(("draws", product))
+    for title, rows in groups:
         parts = []
         for robot in robots:
             column = f"{robot.name}.error_rms_second_half"

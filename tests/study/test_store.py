@@ -98,3 +98,25 @@ def test_perturbation_sizes(tmp_path: Path) -> None:
     np.testing.assert_allclose(sizes["mass_scale"]["F"], [0.15, 0.19])
     np.testing.assert_allclose(sizes["viscous_friction"]["F"], [0.03, 0.04])
     assert "inertia_scale" not in sizes
+
+
+def test_describe_states_the_numbers_of_the_table() -> None:
+    from robot_containment.study.figures import describe
+    from robot_containment.study.points import RobotInfo
+
+    robots = [RobotInfo("L1", "leaders[0]", "leader", 3, 3), RobotInfo("F", "follower", "follower", 3, 3)]
+    table = pd.DataFrame({"status": ["ok", "ok", "ok", "failed"], "kind": ["grid+draw"] * 4,
+                          "param:follower.sigma": [1.0, 1.0, 2.0, 2.0],
+                          "L1.error_rms_second_half": [0.010, 0.030, 0.002, np.nan],
+                          "F.error_rms_second_half": [0.1, 0.3, 0.5, np.nan],
+                          "F.outside_hull_final": [True, False, True, False],
+                          "F.hull_distance_final": [0.004, 0.0, 0.25, np.nan]})
+    lines = describe(table, robots, ["follower.sigma"])
+    assert lines == [
+        "draws at follower.sigma = 1.0 (2 points): |e| RMS over the 2nd half, median [min, max] in mm: "
+        "L1 20 [10, 30], F 200 [100, 300]",
+        "  F more than 1 mm outside the leaders' hull at the end: 1 of 2 (final distance median 2 mm, max 4 mm)",
+        "draws at follower.sigma = 2.0 (1 points): |e| RMS over the 2nd half, median [min, max] in mm: "
+        "L1 2 [2, 2], F 500 [500, 500]",
+        "  F more than 1 mm outside the leaders' hull at the end: 1 of 1 (final distance median 250 mm, max 250 mm)",
+    ]
