@@ -113,10 +113,10 @@ def test_describe_states_the_numbers_of_the_table() -> None:
                           "F.hull_distance_final": [0.004, 0.0, 0.25, np.nan]})
     lines = describe(table, robots, ["follower.sigma"])
     assert lines == [
-        "draws at follower.sigma = 1.0 (2 points): |e| RMS over the 2nd half, median [min, max] in mm: "
-        "L1 20 [10, 30], F 200 [100, 300]",
+        ("draws at follower.sigma = 1.0 (2 points): |e| RMS over the 2nd half, median [min, max] in mm: "
+         "L1 20 [10, 30], F 200 [100, 300]"),
         "  F more than 1 mm outside the leaders' hull at the end: 1 of 2 (final distance median 2 mm, max 4 mm)",
-        "draws at follower.sigma = 2.0 (1 points): |e| RMS over the 2nd half, median [min, max] in mm: "
-        "L1 2 [2, 2], F 500 [500, 500]",
+        ("draws at follower.sigma = 2.0 (1 points): |e| RMS over the 2nd half, median [min, max] in mm: "
+         "L1 2 [2, 2], F 500 [500, 500]"),
         "  F more than 1 mm outside the leaders' hull at the end: 1 of 1 (final distance median 250 mm, max 250 mm)",
     ]
