@@ -5,7 +5,7 @@ the medians are reported. Each run starts its own cluster and writes into a fres
 Two times per run: end to end (`run_study`, cluster start-up included) and the compute phase (from
 the cluster being ready to the last point stored).
 
-    python benchmarks/study_scaling.py                 # 3 pairs, 16 points of 10 s simulated each
+    python benchmarks/study_scaling.py                 # 3 pairs, 16 full paper-sim runs (20 s simulated each)
     python benchmarks/study_scaling.py --pairs 5 --duration 5 --json out.json
 """
 
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--pairs", type=int, default=3, help="interleaved (1 worker, 2 workers) pairs")
     parser.add_argument("--points", type=int, default=16)
-    parser.add_argument("--duration", type=float, default=10.0, help="[s] simulated time per point")
+    parser.add_argument("--duration", type=float, default=20.0, help="[s] simulated time per point (paper-sim: 20)")
     parser.add_argument("--json", help="write the numbers to this file")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:

@@ -167,7 +167,7 @@ class DaskExecutor(Executor):
             count = workers if workers is not None else (os.cpu_count() or 1)
             self.cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, host=LOOPBACK,
                                         scheduler_port=0, dashboard_address=f"{LOOPBACK}:0",
-                                        silence_logs=logging.ERROR)
+                                        silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
         self.dashboard = self.client.dashboard_link
         self._check_versions()
