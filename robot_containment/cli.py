@@ -559,6 +559,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
     lister = sub.add_parser("list", help="list the shipped scenarios")
     lister.set_defaults(handler=_list)
+    from .study.cli import add_parser as add_study_parser
+
+    add_study_parser(sub)
     return parser
 
 

@@ -6,7 +6,9 @@ O(dt^order) instead, so its size relative to V(0) says whether a run is numerica
 
     relative residual = max_t |balance(t)| / max(V(0), V_FLOOR)
 
-Above `TOLERANCE` the run is flagged inaccurate, with the step that would bring the residual to
+The identity needs the plant to be the controller's model: with a perturbed plant (model
+mismatch, friction) or a plant that integrates itself (MuJoCo) the residual is reported but the
+verdict is "not applicable". Above `TOLERANCE` the run is flagged inaccurate, with the step that would bring the residual to
 a tenth of the tolerance, dt (0.1 tolerance / residual)^(1 / order). While a controller damps
 J J^T near a singularity the identity J phi = e + edot, and with it the balance, does not hold:
 the residual is accumulated over the steps without damping only (`damped_fraction` says how
@@ -37,6 +39,9 @@ class Accuracy:
             (None when ok).
         time_of_max: [s] When the residual is largest.
         damped_fraction: Fraction of the logged steps left out because a controller damped.
+        applicable: False when (15) cannot hold exactly in this run (a plant unlike the model,
+            plants that integrate themselves): then `ok` is not a verdict on the integration.
+        note: Why it is not applicable.
     """
 
     residual_max: float
@@ -46,6 +51,8 @@ class Accuracy:
     suggested_dt: float | None
     time_of_max: float
     damped_fraction: float = 0.0
+    applicable: bool = True
+    note: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -71,10 +78,11 @@ def accuracy(result: Any, tolerance: float = TOLERANCE) -> Accuracy:
     k = int(np.argmax(residual)) if residual.size else 0
     worst = float(residual[k]) if residual.size else 0.0
     relative = worst / max(float(result.V[0]), V_FLOOR)
-    ok = bool(relative <= tolerance)
+    applicable = bool(getattr(result, "balance_exact", True))
+    ok = bool(relative <= tolerance) or not applicable
     suggested = None
     if not ok:
         order = max(1, int(getattr(result, "order", 1)))
         suggested = float(result.dt * (0.1 * tolerance / relative) ** (1.0 / order))
     return Accuracy(worst, relative, tolerance, ok, suggested, float(result.t[k]) if residual.size else 0.0,
-                    float(damped.mean()) if damped.size else 0.0)
+                    float(damped.mean()) if damped.size else 0.0, applicable, getattr(result, "balance_note", ""))

@@ -53,6 +53,13 @@ def available_memory() -> int:
     return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
+def _size(count: float) -> str:
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20)):
+        if count >= scale:
+            return f"{count / scale:.1f} {unit}"
+    return f"{count / 1024:.1f} KiB"
+
+
 def log_bytes(team: Any, rows: int) -> int:
     """Bytes of the logs of `rows` rows for the team."""
     per_row = 0
@@ -131,8 +138,7 @@ def simulate(
     needed, available = log_bytes(team, rows), available_memory()
     if needed > MEMORY_FRACTION * available:
         raise ConfigurationError(
-            f"the log of {rows} steps needs {needed / 2**30:.1f} GiB, more than half the {available / 2**30:.1f} GiB "
-            f"available; log fewer steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} "
+            f"the log of {rows} steps needs {_size(needed)}, more than half the {_size(available)} available; log fewer steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} "
             "or more), a larger dt or a shorter duration", key="log_every", value=needed)
     if plant not in ("pinocchio", "mujoco"):
         raise ConfigurationError(f"plant = {plant!r}; use 'pinocchio' or 'mujoco'", key="plant", value=plant)
@@ -155,6 +161,11 @@ def simulate(
                     neighbours={f: tuple(n) for f, n in team.neighbours.items()})
     weights = {f.name: np.zeros((rows, len(team.neighbours[f.name]))) for f in team.followers}
     result.weights = weights
+    unlike = [m.name for m, p in zip(team.members, engine.plants) if not p.matches(m.robot.model)]
+    if unlike:
+        result.balance_exact = False
+        result.balance_note = (f"the plants of {unlike} differ from their controllers' models (or have friction): the "
+                               "storage balance (15) measures the model error, not the integration")
     stages, nodes = method.stages, method.c
     report_every = max(1, steps // 100)
     row = 0
@@ -188,7 +199,7 @@ def simulate(
         advance(t + dt, dt)
     result.wall_time_s = time.perf_counter() - start
     verdict = accuracy(result)
-    if not verdict.ok:
+    if verdict.applicable and not verdict.ok:
         warnings.warn(AccuracyWarning(verdict.message(dt, control_period is not None), value=verdict.relative,
                                       suggested_dt=verdict.suggested_dt), stacklevel=2)
     return result

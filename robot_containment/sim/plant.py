@@ -79,6 +79,18 @@ class PinocchioPlant(Plant):
         kwargs.setdefault("name", robot.name)
         return cls(robot.model, **kwargs)
 
+    def matches(self, model: pin.Model) -> bool:
+        """Whether this plant is the frictionless model `model` (then the storage balance (15) of a
+        controller using `model` holds exactly along the simulated motion)."""
+        if np.any(self.viscous) or np.any(self.coulomb) or self.model.njoints != model.njoints:
+            return False
+        for j in range(1, model.njoints):
+            a, b = self.model.inertias[j], model.inertias[j]
+            if not (a.mass == b.mass and np.array_equal(a.lever, b.lever) and np.array_equal(a.inertia, b.inertia)
+                    and self.model.jointPlacements[j].isApprox(model.jointPlacements[j], 0.0)):
+                return False
+        return bool(np.array_equal(self.model.gravity.linear, model.gravity.linear))
+
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """tau_friction [N m] at the velocity qd."""
         return -self.viscous * qd - self.coulomb * np.tanh(np.asarray(qd) / COULOMB_VELOCITY)

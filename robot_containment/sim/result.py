@@ -55,7 +55,8 @@ class Result:
     neighbours: dict[str, tuple[str, ...]] = field(default_factory=dict)  # follower -> neighbour names
     log_every: int = 1
     order: int = 1  # the integrator's order of accuracy
-    balance_exact: bool = True  # False when the plants integrate themselves (the balance is an estimate)
+    balance_exact: bool = True  # False when (15) does not hold exactly: a plant unlike the model, self-integrating plants
+    balance_note: str = ""  # why, when not exact
 
     @property
     def V(self) -> np.ndarray:

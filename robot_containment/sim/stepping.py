@@ -61,7 +61,8 @@ def simulate_stepping(team: Any, plants: Sequence[Any], steps: int, dt: float, r
         plant.reset(member.q0, member.qd0)
     result = Result(t=np.array(logged, dtype=float) * dt, robots=engine.logs, dt=dt, integrator=label,
                     control_period=ratio * dt, log_every=max(1, logged[1] - logged[0]) if rows > 1 else 1, order=1,
-                    neighbours={f: tuple(n) for f, n in team.neighbours.items()}, balance_exact=False)
+                    neighbours={f: tuple(n) for f, n in team.neighbours.items()}, balance_exact=False,
+                    balance_note="the plants integrate themselves; W and D are rectangle-rule estimates")
     weights = {f.name: np.zeros((rows, len(team.neighbours[f.name]))) for f in team.followers}
     result.weights = weights
     report_every = max(1, steps // 100)

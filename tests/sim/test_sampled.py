@@ -130,7 +130,7 @@ def test_a_log_that_does_not_fit_in_memory_is_refused_before_the_run(monkeypatch
     import robot_containment.sim.loop as loop
 
     monkeypatch.setattr(loop, "available_memory", lambda: 10 * 2**20)  # 10 MiB
-    with pytest.raises(ConfigurationError, match=r"the log of 100001 steps needs .* GiB, more than half .* log_every=") \
+    with pytest.raises(ConfigurationError, match=r"the log of 100001 steps needs .* MiB, more than half the 10.0 MiB available.*log_every=") \
             as info:
         simulate(arm(), 100.0, 1e-3)
     assert info.value.key == "log_every"
@@ -147,8 +147,8 @@ def test_divergence_names_a_robot_and_suggests_a_smaller_step():
 
 def test_the_accuracy_monitor_warns_when_the_balance_breaks_and_not_when_it_holds():
     with pytest.warns(AccuracyWarning, match=r"balance residual reached .* rerun with dt <= ") as record:
-        simulate(arm(sigma=60.0), 1.0, 1e-2)
-    assert record[0].message.data["suggested_dt"] < 1e-2
+        simulate(arm(sigma=0.5), 1.0, 1e-2)  # 1.8 % of V(0): RK4 at the edge of its stability
+    assert record.pop(AccuracyWarning).message.data["suggested_dt"] < 1e-2
     with warnings.catch_warnings():
         warnings.simplefilter("error", AccuracyWarning)
-        simulate(arm(sigma=60.0), 1.0, 1e-3)
+        simulate(arm(sigma=0.5), 1.0, 1e-3)  # 9e-7 of V(0)
