@@ -4,20 +4,9 @@ Zakerimanesh, Torabi, Hashemzadeh, Tavakoli: "Task-Space Position and Containmen
 Redundant Manipulators with Bounded Inputs", with the corrections of SPEC.md.
 """
 
-from .control.controller import ControlStep, Controller, SingularityError, SingularityPolicy, SingularityWarning
-from .errors import (
-    ConfigurationError,
-    MeshNotFoundError,
-    ModelError,
-    RobotContainmentError,
-    ScenarioError,
-    StateError,
-    TaskFrameError,
-)
+from .control.controller import Controller, ControlStep, SingularityError, SingularityPolicy, SingularityWarning
 from .control.nonlinearity import Atan, CustomNonlinearity, Nonlinearity
 from .control.references import CallableReference, Circle, Constant, Harmonic, MinimumJerk, Reference
-from .team.weights import BlendedWeights, CallableWeights, ConstantWeights
-from .model.robot import Robot, paper_robot
 from .control.saturation import Saturation
 from .control.subtasks import (
     CallableSubTask,
@@ -29,7 +18,18 @@ from .control.subtasks import (
     SubTask,
     SubTaskSum,
 )
+from .errors import (
+    ConfigurationError,
+    MeshNotFoundError,
+    ModelError,
+    RobotContainmentError,
+    ScenarioError,
+    StateError,
+    TaskFrameError,
+)
+from .model.robot import Robot, paper_robot
 from .team.graph import Follower, Leader, Team
+from .team.weights import BlendedWeights, CallableWeights, ConstantWeights
 
 __all__ = [
     "Atan", "BlendedWeights", "CallableReference", "CallableSubTask", "CallableWeights", "Circle",

@@ -585,7 +585,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `robot-containment list | head -1`
         sys.stderr.close()
         return 128 + signal.SIGPIPE
-    except Exception as exc:  # noqa: BLE001 -- the last resort: one line, not a traceback
+    except Exception as exc:
         return _report(args, f"internal error (a bug in robot-containment, please report it): {type(exc).__name__}: "
                              f"{one_line(exc)}" + ("" if args.debug else "; rerun with --debug for the traceback"),
                        EXIT_BUG)

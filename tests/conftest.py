@@ -6,7 +6,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from helpers import REPO, URDF_DIR  # noqa: E402,F401  (re-exported for the tests)
+from helpers import REPO, URDF_DIR  # noqa: F401  (re-exported for the tests)
 
 
 @pytest.fixture

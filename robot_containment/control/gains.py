@@ -83,7 +83,7 @@ class Gains:
         q: np.ndarray | None = None,
         bandwidth: float = DEFAULT_BANDWIDTH,
         margin: float = DEFAULT_SAMPLED_MARGIN,
-    ) -> "Gains":
+    ) -> Gains:
         """Gains that scale with the arm's inertia and the control period (module docstring).
 
         Args:

@@ -80,7 +80,7 @@ class Harmonic(Reference):
         self._params = np.vstack([self.offset, self.amplitude, self.rate, self.phase])
 
     @classmethod
-    def ellipse(cls, center, semi_axes, rate: float = 1.0) -> "Harmonic":
+    def ellipse(cls, center, semi_axes, rate: float = 1.0) -> Harmonic:
         """The paper's form (17): [c_x + a sin(rate t), c_y + b cos(rate t)]."""
         return cls(center, semi_axes, rate, [0.0, math.pi / 2])
 

@@ -158,7 +158,7 @@ class CommandShaper(abc.ABC):
             np.clip(self._checked(tau), self._lower, self._upper, out=self._state)
         self._reset_extra()
 
-    def _reset_extra(self) -> None:
+    def _reset_extra(self) -> None:  # noqa: B027 (an optional hook: doing nothing is the default)
         """Hook for subclasses with more state than the last output."""
 
     def apply(self, tau_cmd: np.ndarray, dt: float, out: np.ndarray | None = None) -> np.ndarray:

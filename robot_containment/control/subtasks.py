@@ -184,7 +184,7 @@ class JointLimitCost(QuadraticSubTask):
         self.offset = float(0.5 * np.sum(weight * mid**2))
 
     @classmethod
-    def from_robot(cls, robot: Any, gain: float = 1.0) -> "JointLimitCost":
+    def from_robot(cls, robot: Any, gain: float = 1.0) -> JointLimitCost:
         """(19) with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain)
 
@@ -239,7 +239,7 @@ class JointLimitBarrierCost(SubTask):
         return self._evaluate(q)[2] * qd
 
     @classmethod
-    def from_robot(cls, robot: Any, gain: float = 1.0, margin: float = 0.02) -> "JointLimitBarrierCost":
+    def from_robot(cls, robot: Any, gain: float = 1.0, margin: float = 0.02) -> JointLimitBarrierCost:
         """The barrier with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain, margin)
 

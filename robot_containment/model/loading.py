@@ -282,7 +282,7 @@ def _build_model(xml: str, label: str, free_flyer: bool) -> pin.Model:
         try:
             model = (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer(), ROOT_JOINT) if free_flyer
                      else pin.buildModelFromXML(xml))
-        except Exception as exc:  # noqa: BLE001 - any parser failure becomes a ModelError (ValueError, RuntimeError)
+        except Exception as exc:
             failure = exc
     text = captured[0] if captured else ""
     reason = _urdfdom_reason(text)
@@ -303,7 +303,7 @@ def _load_rotor_parameters(model: pin.Model, srdf: Path, label: str) -> None:
     with _stderr_captured() as captured:
         try:
             pin.loadRotorParameters(model, str(srdf), False)
-        except Exception as exc:  # noqa: BLE001 - any SRDF failure becomes a ModelError
+        except Exception as exc:
             failure = exc
     if failure is not None:
         reason = _urdfdom_reason(captured[0]) if captured else ""
@@ -386,7 +386,7 @@ def _build_visual(model: pin.Model, xml: str, label: str, base_dir: Path,
     with _stderr_captured() as captured:
         try:
             visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
-        except Exception as exc:  # noqa: BLE001 - any mesh-loading failure becomes a MeshNotFoundError
+        except Exception as exc:
             failure = exc
     if failure is not None:
         reason = _urdfdom_reason(captured[0]) if captured else ""
@@ -551,7 +551,7 @@ def _load_with_loader(robot: ExampleRobot, joints, locked_joints, locked_configu
     with _stderr_captured() as captured:
         try:
             wrapper = robot.loader().robot
-        except Exception as exc:  # noqa: BLE001 - erd raises ValueError, OSError or ImportError by robot
+        except Exception as exc:
             failure: Exception | None = exc
         else:
             failure = None

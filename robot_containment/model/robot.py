@@ -19,8 +19,8 @@ import pinocchio as pin
 from ..control.kernel.binding import verify_live_data
 from ..errors import ModelError, StateError
 from .loading import load_model, shipped_urdf_dir
+from .task_map import TaskMap
 from .validation import rigid_transform_problem, validate_model
-from .task_map import TaskMap, TaskMapEvaluator
 
 RIGID_TOLERANCE = 1e-9  # on R^T R - I and det R - 1 of a base placement
 
@@ -133,7 +133,7 @@ class Robot:
         load_geometry: bool = True,
         name: str | None = None,
         base_placement=None,
-    ) -> "Robot":
+    ) -> Robot:
         """Load from a URDF path, a URDF string (starts with '<') or an example_robot_data name.
 
         Args:
@@ -165,7 +165,7 @@ class Robot:
         return robot
 
     @classmethod
-    def from_urdf(cls, path: str | Path, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs: Any) -> "Robot":
+    def from_urdf(cls, path: str | Path, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs: Any) -> Robot:
         """`load` for a URDF file; meshes resolve against `package_dirs`, ROS_PACKAGE_PATH and the file's folder."""
         path = Path(path)
         if not path.is_file():
@@ -175,7 +175,7 @@ class Robot:
         return cls.load(path, task_frame, task_axes, **kwargs)
 
     @classmethod
-    def from_urdf_string(cls, xml: str, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs: Any) -> "Robot":
+    def from_urdf_string(cls, xml: str, task_frame: str | Sequence[str], task_axes: str = "xyz", **kwargs: Any) -> Robot:
         """`load` for URDF text; relative mesh paths resolve against the working folder."""
         if not xml.lstrip().startswith("<"):
             raise ModelError("from_urdf_string: the text does not start with '<'; give the URDF's XML text")
@@ -183,7 +183,7 @@ class Robot:
 
     @classmethod
     def from_example_robot_data(cls, robot_name: str, task_frame: str | Sequence[str], task_axes: str = "xyz",
-                                **kwargs: Any) -> "Robot":
+                                **kwargs: Any) -> Robot:
         """`load` for a model shipped by example_robot_data (e.g. 'panda', 'ur5'); meshes are local files."""
         return cls.load(robot_name, task_frame, task_axes, **kwargs)
 

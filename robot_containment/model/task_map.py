@@ -130,7 +130,7 @@ class TaskMap:
             "support": np.ascontiguousarray(self.support, dtype=float),
         }
 
-    def evaluator(self, data: pin.Data) -> "TaskMapEvaluator":
+    def evaluator(self, data: pin.Data) -> TaskMapEvaluator:
         """A compiled evaluator of this map over `data`'s live buffers."""
         return TaskMapEvaluator(self, data)
 

@@ -55,7 +55,7 @@ class TeamEngine:
         plants: The plant of every member.
     """
 
-    def __init__(self, team: Any, rows: int, dt: float, integrator: "str | Integrator" = "rk4", *,
+    def __init__(self, team: Any, rows: int, dt: float, integrator: str | Integrator = "rk4", *,
                  control_period: float | None = None, sensor_noise: dict[str, float] | None = None,
                  control_delay: int = 0) -> None:
         self.team = team

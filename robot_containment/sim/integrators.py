@@ -95,7 +95,7 @@ class SemiImplicitEuler(Integrator):
 INTEGRATORS: dict[str, type[Integrator]] = {"rk4": RK4, "heun": Heun, "euler": SemiImplicitEuler}
 
 
-def make_integrator(integrator: "str | Integrator") -> Integrator:
+def make_integrator(integrator: str | Integrator) -> Integrator:
     """The integrator called `integrator` ('rk4', 'heun', 'euler'), or the given instance.
 
     Raises:

@@ -73,7 +73,7 @@ def simulate(
     team: Any,
     duration: float,
     dt: float = 1e-3,
-    integrator: "str | Integrator" = "rk4",
+    integrator: str | Integrator = "rk4",
     control_period: float | None = None,
     *,
     log_every: int = 1,
@@ -138,8 +138,9 @@ def simulate(
     needed, available = log_bytes(team, rows), available_memory()
     if needed > MEMORY_FRACTION * available:
         raise ConfigurationError(
-            f"the log of {rows} steps needs {_size(needed)}, more than half the {_size(available)} available; log fewer steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} "
-            "or more), a larger dt or a shorter duration", key="log_every", value=needed)
+            f"the log of {rows} steps needs {_size(needed)}, more than half the {_size(available)} available; log fewer "
+            f"steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} or more), a larger dt "
+            "or a shorter duration", key="log_every", value=needed)
     if plant not in ("pinocchio", "mujoco"):
         raise ConfigurationError(f"plant = {plant!r}; use 'pinocchio' or 'mujoco'", key="plant", value=plant)
     if plant == "mujoco":

@@ -74,7 +74,7 @@ class PinocchioPlant(Plant):
         self.tau = np.zeros(self.dof)
 
     @classmethod
-    def from_robot(cls, robot: Any, **kwargs: Any) -> "PinocchioPlant":
+    def from_robot(cls, robot: Any, **kwargs: Any) -> PinocchioPlant:
         """A plant equal to the robot's model (base placement included)."""
         kwargs.setdefault("name", robot.name)
         return cls(robot.model, **kwargs)

@@ -106,7 +106,7 @@ class Executor(abc.ABC):
             An iterator of `run_point` results ({"key", "metrics"}), in completion order.
         """
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 (an optional hook: doing nothing is the default)
         """Release the executor's resources (cluster, connections)."""
 
 
@@ -189,7 +189,7 @@ class DaskExecutor(Executor):
                 task = futures[future]
                 try:
                     yield future.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record, do not drop
+                except Exception as exc:
                     yield {"key": task.key, "metrics": failed_metrics(
                         f"{type(exc).__name__}: {exc} (the point's worker died repeatedly; rerun with --retry-failed)")}
                 finally:

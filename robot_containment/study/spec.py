@@ -336,14 +336,16 @@ def parse_distribution(path: Path | None, value: Any, key: str, default_per: str
         StudyError: Unknown distribution or field, a negative spread or std, low > high, ...
     """
     if not isinstance(value, dict):
-        raise _error(path, key, f"expected a distribution table such as {{ distribution = \"uniform\", low = 0.8, high = 1.2 }}, got {value!r}", value)
+        raise _error(path, key, "expected a distribution table such as "
+                     f"{{ distribution = \"uniform\", low = 0.8, high = 1.2 }}, got {value!r}", value)
     kind = value.get("distribution")
     if kind not in DISTRIBUTIONS:
         raise _error(path, f"{key}.distribution", f"{kind!r} is unknown; use one of {sorted(DISTRIBUTIONS)}", kind)
     cls = DISTRIBUTIONS[kind]
     unknown = sorted(set(value) - cls.fields - {"distribution", "per"})
     if unknown:
-        raise _error(path, f"{key}.{unknown[0]}", f"unknown field for a '{kind}' distribution; allowed: {sorted(cls.fields | {'per'})}")
+        raise _error(path, f"{key}.{unknown[0]}",
+                     f"unknown field for a '{kind}' distribution; allowed: {sorted(cls.fields | {'per'})}")
     per = value.get("per", default_per)
     if per not in PER_CHOICES:
         raise _error(path, f"{key}.per", f"{per!r} is unknown; use one of {list(PER_CHOICES)}", per)
@@ -356,7 +358,8 @@ def parse_distribution(path: Path | None, value: Any, key: str, default_per: str
         elif given == {"center", "spread"}:
             center, spread = _number(path, value["center"], f"{key}.center"), _number(path, value["spread"], f"{key}.spread")
             if spread < 0:
-                raise _error(path, f"{key}.spread", f"spread = {spread:g} is negative; give the half-width (>= 0) of the interval", spread)
+                raise _error(path, f"{key}.spread",
+                             f"spread = {spread:g} is negative; give the half-width (>= 0) of the interval", spread)
             low, high = center - spread, center + spread
         else:
             raise _error(path, key, "a 'uniform' distribution needs either low and high, or center and spread")
@@ -433,7 +436,8 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
     metrics = data.get("metrics")
     if metrics is not None:
         if not isinstance(metrics, list) or not metrics or not all(isinstance(m, str) and m for m in metrics):
-            raise _error(path, "metrics", f"expected a list of metric names or patterns (e.g. [\"F.*\"]), got {metrics!r}", metrics)
+            raise _error(path, "metrics",
+                         f"expected a list of metric names or patterns (e.g. [\"F.*\"]), got {metrics!r}", metrics)
         metrics = tuple(metrics)
 
     count = _count(grid, draws, combine)

@@ -90,7 +90,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
         scenario = parse_scenario(data, _scenario_path(task))
         outcome = run_scenario(scenario)
         metrics = outcome_metrics(outcome)
-    except Exception as exc:  # noqa: BLE001 - a failed point is recorded with its message, not dropped
+    except Exception as exc:
         message = f"{type(exc).__name__}: {exc}"
         frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         if frame is not None and not isinstance(exc, _package_errors()):

@@ -124,10 +124,10 @@ class Overlay(abc.ABC):
             Scene path -> 4x4 transform.
         """
 
-    def show(self, vis: Any, frame: Frame) -> None:
+    def show(self, vis: Any, frame: Frame) -> None:  # noqa: B027 (an optional hook: doing nothing is the default)
         """Live display only: redraw what transforms cannot express (default: nothing)."""
 
-    def finish(self, vis: Any, frames: Sequence[Frame]) -> None:
+    def finish(self, vis: Any, frames: Sequence[Frame]) -> None:  # noqa: B027 (an optional hook: doing nothing is the default)
         """Before a recording is saved: draw static objects from every frame (default: nothing)."""
 
     def world_points(self) -> np.ndarray:

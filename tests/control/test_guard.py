@@ -65,7 +65,7 @@ def test_active_limit_row_matches_the_explicit_prioritized_law():
     assert step.zeta[1] == pytest.approx(-(q[1] - bounds[1]), abs=1e-15)
     # zetadot: a central difference of the explicit zeta along (q + t qd, x + t xd + t^2/2 xdd)
     h = 1e-6
-    path = lambda s: (q + s * qd, qd, x + s * xd + 0.5 * s * s * xdd, xd + s * xdd)  # noqa: E731
+    path = lambda s: (q + s * qd, qd, x + s * xd + 0.5 * s * s * xdd, xd + s * xdd)
     fd = (explicit_zeta(robot, subtask, *path(h), active, bounds)
           - explicit_zeta(robot, subtask, *path(-h), active, bounds)) / (2 * h)
     np.testing.assert_allclose(step.zetadot, fd, atol=1e-6)

@@ -3,18 +3,20 @@
 import warnings
 
 import numpy as np
-from helpers import paper_controller
 import pinocchio as pin
 import pytest
+from helpers import paper_controller
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from planar_model import PlanarChain
 
-from robot_containment.control.controller import Controller, GravityBoundWarning, SingularityError, SingularityPolicy, SingularityWarning
-from robot_containment.errors import ConfigurationError, StateError
-from robot_containment.model.paper_arms import PAPER_ARMS
+from robot_containment.control.controller import (
+    GravityBoundWarning,
+    SingularityError,
+    SingularityPolicy,
+    SingularityWarning,
+)
 from robot_containment.control.nonlinearity import Atan, CustomNonlinearity
-from robot_containment.model.robot import Robot, paper_robot
 from robot_containment.control.subtasks import (
     JointCombinationCost,
     JointLimitBarrierCost,
@@ -23,6 +25,9 @@ from robot_containment.control.subtasks import (
     NoSubTask,
     SubTaskSum,
 )
+from robot_containment.errors import ConfigurationError, StateError
+from robot_containment.model.paper_arms import PAPER_ARMS
+from robot_containment.model.robot import Robot, paper_robot
 
 SPECS = {s.name: s for s in PAPER_ARMS}
 
@@ -166,7 +171,7 @@ def test_zetadot_includes_damping_rate_near_singularity():
     """Inside the damped region zetadot is still the exact derivative of the damped zeta."""
     robot = paper_robot("sim_leader_1")
     ctrl = paper_controller(robot, torque_limit=20, singularity=SingularityPolicy(threshold=0.2, max_damping=0.3))
-    path = lambda t: (np.array([0.3, 0.05 + 0.2 * t, -0.02 + 0.1 * t]), np.array([0.0, 0.2, 0.1]),  # noqa: E731
+    path = lambda t: (np.array([0.3, 0.05 + 0.2 * t, -0.02 + 0.1 * t]), np.array([0.0, 0.2, 0.1]),
                       np.array([0.5, 0.5]), np.zeros(2), np.zeros(2))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SingularityWarning)

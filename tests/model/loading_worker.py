@@ -51,7 +51,7 @@ def run_case(request: dict) -> dict:
         return {"outcome": "ok", "dof": int(robot.dof)}
     except RobotContainmentError as exc:
         return {"outcome": "package", "type": type(exc).__name__, "message": str(exc)}
-    except BaseException as exc:  # noqa: BLE001 - reporting every other exception is the point
+    except BaseException as exc:
         return {"outcome": "other", "type": type(exc).__name__, "traceback": traceback.format_exc()}
 
 

@@ -6,10 +6,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from robot_containment.errors import ScenarioError
 from robot_containment.control.references import Harmonic
-from robot_containment.scenario.loading import load_scenario, shipped_scenarios
 from robot_containment.control.subtasks import JointCombinationCost, JointLimitCost
+from robot_containment.errors import ScenarioError
+from robot_containment.scenario.loading import load_scenario, shipped_scenarios
 
 
 def test_shipped_scenarios():

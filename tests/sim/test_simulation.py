@@ -4,18 +4,18 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import paper_controller
 
 from robot_containment.control.controller import Controller
-from robot_containment.errors import ConfigurationError, StateError
 from robot_containment.control.references import Circle, Constant, Harmonic, MinimumJerk
-from robot_containment.team.weights import BlendedWeights, CallableWeights, ConstantWeights
+from robot_containment.control.subtasks import JointCombinationCost
+from robot_containment.errors import ConfigurationError, StateError
 from robot_containment.model.robot import paper_robot
 from robot_containment.scenario.loading import load_scenario
 from robot_containment.sim.loop import simulate
-from robot_containment.control.subtasks import JointCombinationCost
-from robot_containment.team.graph import Follower, Leader, Team
 from robot_containment.sim.plant import PinocchioPlant
-from helpers import paper_controller
+from robot_containment.team.graph import Follower, Leader, Team
+from robot_containment.team.weights import BlendedWeights, CallableWeights, ConstantWeights
 
 
 def single_arm(torque_limit, q0=(np.pi / 7, np.pi / 7, -np.pi / 7), target=(-0.5, 0.7)):
@@ -135,8 +135,9 @@ def test_weight_count_must_match_leaders():
 
 def test_task_dimensions_must_match():
     team = _paper_sim_team()
-    from robot_containment.model.robot import Robot
     from helpers import URDF_DIR
+
+    from robot_containment.model.robot import Robot
 
     spatial = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finger_joint1", "panda_finger_joint2"], load_geometry=False)
     with warnings.catch_warnings():

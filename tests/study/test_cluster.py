@@ -126,7 +126,7 @@ def test_study_on_a_cluster_of_dask_scheduler_and_two_dask_workers(tmp_path: Pat
     dask = str(Path(sys.executable).parent / "dask")
     scheduler_file = tmp_path / "scheduler.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    log = open(tmp_path / "cluster.log", "w")  # noqa: SIM115 - closed below
+    log = open(tmp_path / "cluster.log", "w")
     started: list[subprocess.Popen] = []
     seen: set[int] = set()
     try:

@@ -26,7 +26,7 @@ T_END, DT = 6.0, 0.02
 
 def _log(name, role, X, rng, dof=3):
     rows = len(X)
-    given = dict(  # noqa: C408
+    given = dict(
         name=name, role=role, torque_limit=np.full(dof, 2.0), lower_limit=-np.ones(dof), upper_limit=np.ones(dof),
         q=rng.normal(size=(rows, dof)), qd=np.zeros((rows, dof)), X=X, X_ref=X + 0.01, e=0.01 * np.ones_like(X),
         edot=np.zeros_like(X), tau_cmd=rng.normal(size=(rows, dof)), tau_applied=rng.normal(size=(rows, dof)),
