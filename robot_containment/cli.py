@@ -25,7 +25,7 @@ import traceback
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, NoReturn, TextIO
 
 import numpy as np
 
@@ -265,12 +265,12 @@ def _writers(outcome: RunOutcome, plots: bool, title: str) -> list[Writer]:
     summary_text = json.dumps(outcome.summary, indent=2) + "\n"
 
     def trajectory(folder: Path) -> None:
-        np.savez_compressed(folder / "trajectory.npz", **arrays)
+        np.savez_compressed(folder / "trajectory.npz", **arrays)  # type: ignore[arg-type]  # numpy's stub: a key could be allow_pickle
 
     def summary(folder: Path) -> None:
         (folder / "summary.json").write_text(summary_text, encoding="utf-8")
 
-    writers = [trajectory, summary]
+    writers: list[Writer] = [trajectory, summary]
     if plots:
         def figures(folder: Path) -> None:
             from .viz.figures import write_figures
@@ -376,9 +376,10 @@ def _run(args: argparse.Namespace) -> int:
             return _interrupted(interrupted_by())
         except AccuracyError as exc:  # --strict: the results do not replace those in --out
             progress.finish()
-            outcome = exc.data.get("outcome")
-            if not isinstance(outcome, RunOutcome):
+            kept_outcome = exc.data.get("outcome")
+            if not isinstance(kept_outcome, RunOutcome):
                 raise
+            outcome = kept_outcome
             for line in group_warnings(list(building) + [w for w in outcome.warnings
                                                           if not issubclass(w.category, AccuracyWarning)]):
                 print(line, file=sys.stderr)
@@ -492,7 +493,7 @@ def _list(args: argparse.Namespace) -> int:
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors: the option, the problem, where to read more."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {one_line(message)} (see '{self.prog} --help')\n")
 
 

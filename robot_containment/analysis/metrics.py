@@ -54,7 +54,7 @@ def hull_polygon(points: np.ndarray) -> list[int]:
     Collinear points give the two ends of the segment, coincident points a single index."""
     order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
 
-    def cross(o, a, b):
+    def cross(o: int, a: int, b: int) -> float:
         pa, pb, po = points[a], points[b], points[o]
         return (pa[0] - po[0]) * (pb[1] - po[1]) - (pa[1] - po[1]) * (pb[0] - po[0])
 
@@ -93,10 +93,11 @@ def hull_edges(points: np.ndarray) -> list[tuple[int, int]]:
         return [(ring[i], ring[(i + 1) % len(ring)]) for i in range(len(ring))]
     from scipy.spatial import ConvexHull
 
-    edges = set()
+    edges: set[tuple[int, int]] = set()
     for simplex in ConvexHull(points).simplices:
         for a, b in ((0, 1), (1, 2), (2, 0)):
-            edges.add(tuple(sorted((int(simplex[a]), int(simplex[b])))))
+            first, second = sorted((int(simplex[a]), int(simplex[b])))
+            edges.add((first, second))
     return sorted(edges)
 
 

@@ -10,14 +10,18 @@ the supremum over t >= t0 of max_i |(M zetadot + C zeta - J^T Lambda edot)_i| al
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..model.bounds import max_gravity_torque, max_jacobian_entry, sample_configurations
 
+if TYPE_CHECKING:
+    from ..sim.result import RobotLog
+    from ..team.graph import Member
 
-def stability_bounds(member: Any, log: Any, t: np.ndarray, after: tuple[float, ...] = (0.0,),
+
+def stability_bounds(member: Member, log: RobotLog, t: np.ndarray, after: tuple[float, ...] = (0.0,),
                      configurations: np.ndarray | None = None) -> list[dict[str, Any]]:
     """The right side of (10), one dict per start time in `after` (module docstring)."""
     controller, robot = member.controller, member.robot

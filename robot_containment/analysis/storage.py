@@ -18,9 +18,12 @@ much of the run was left out).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..sim.result import Result
 
 TOLERANCE = 1e-3  # relative balance residual above which a run is flagged inaccurate
 V_FLOOR = 1e-9  # [J] floor of V(0) in the relative residual
@@ -66,7 +69,7 @@ class Accuracy:
                 f"integrated inaccurately; {advice}")
 
 
-def accuracy(result: Any, tolerance: float = TOLERANCE) -> Accuracy:
+def accuracy(result: Result, tolerance: float = TOLERANCE) -> Accuracy:
     """The `Accuracy` of a `Result`."""
     balance = result.balance_residual
     damped = np.zeros(len(balance), dtype=bool)

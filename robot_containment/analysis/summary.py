@@ -9,13 +9,16 @@ reader should know (a violated bound (10), an inaccurate run), as data.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .metrics import HULL_TOLERANCE, first_unsaturated, hull_distance, settle_time
 from .stability import stability_bounds
 from .storage import accuracy
+
+if TYPE_CHECKING:
+    from ..sim.result import Result
 
 SUMMARY_TIMES = (0.0, 1.0, 2.0, 5.0, 10.0, 20.0)  # [s] times of `error_norm_at`
 
@@ -30,7 +33,7 @@ def _error_norm_at(t: np.ndarray, e: np.ndarray) -> dict[str, float]:
     return out
 
 
-def closed_form_targets(result: Any) -> dict[str, np.ndarray]:
+def closed_form_targets(result: Result) -> dict[str, np.ndarray]:
     """Per follower, (I - A_FF(t))^-1 A_FL(t) X_L(t) at every logged step (from the logged weights)."""
     leaders = [r.name for r in result.leaders]
     followers = [r.name for r in result.followers]
@@ -52,7 +55,7 @@ def closed_form_targets(result: Any) -> dict[str, np.ndarray]:
     return {name: targets[:, i] for i, name in enumerate(followers)}
 
 
-def containment(result: Any) -> dict[str, dict[str, Any]]:
+def containment(result: Result) -> dict[str, dict[str, Any]]:
     """Per follower: hull distance over time (array), its final value, the time from which it stays
     within 1 mm, the containment error, and the distance to the closed-form point."""
     if not result.followers:

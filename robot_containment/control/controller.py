@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import (
     ConfigurationError,
@@ -209,17 +211,17 @@ class Controller:
         robot: Robot,
         *,
         gains: Gains | None = None,
-        phi: Any = None,
-        lam: Any = None,
-        sigma: Any = None,
-        torque_limit: Any = None,
+        phi: ArrayLike | None = None,
+        lam: ArrayLike | None = None,
+        sigma: ArrayLike | None = None,
+        torque_limit: ArrayLike | None = None,
         nonlinearity: Nonlinearity | None = None,
         subtask: SubTask | None = None,
         singularity: SingularityPolicy | None = None,
         limit_guard: JointLimitGuard | bool | None = None,
         control_period: float = 1e-3,
-        q_reference: Any = None,
-        shaping: Any = None,
+        q_reference: ArrayLike | None = None,
+        shaping: CommandShaper | None = None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise ConfigurationError(f"Controller needs a Robot, got {type(robot).__name__}; build one with "
@@ -238,9 +240,10 @@ class Controller:
             self.q_reference = np.asarray(q_reference, dtype=float)
         if gains is None and (phi is None or lam is None or sigma is None):
             gains = Gains.for_robot(robot, self.control_period, q=self.q_reference)
-        self.phi = per_entry(phi if phi is not None else gains.phi, m, "phi (Phi)", "task axis")  # type: ignore[union-attr]
-        self.lam = per_entry(lam if lam is not None else gains.lam, m, "lam (Lambda)", "task axis")  # type: ignore[union-attr]
-        self.sigma = per_entry(sigma if sigma is not None else gains.sigma, n, "sigma (Sigma)", "joint")  # type: ignore[union-attr]
+        defaults = cast(Gains, gains)  # not None whenever one of phi, lam, sigma is (above)
+        self.phi = per_entry(phi if phi is not None else defaults.phi, m, "phi (Phi)", "task axis")
+        self.lam = per_entry(lam if lam is not None else defaults.lam, m, "lam (Lambda)", "task axis")
+        self.sigma = per_entry(sigma if sigma is not None else defaults.sigma, n, "sigma (Sigma)", "joint")
         self.saturation = Saturation(self._torque_limits(torque_limit), robot=robot.name, joints=robot.joint_names)
         self.nonlinearity = nonlinearity if nonlinearity is not None else Atan(1.0)
         if not isinstance(self.nonlinearity, Nonlinearity):
@@ -280,7 +283,7 @@ class Controller:
         self._check_gravity_bound()
 
     # ------------------------------------------------------------ set-up
-    def _torque_limits(self, torque_limit: Any) -> np.ndarray:
+    def _torque_limits(self, torque_limit: ArrayLike | None) -> np.ndarray:
         robot = self.robot
         if torque_limit is not None:
             return per_entry(torque_limit, robot.dof, "torque_limit (B) [N m]", "joint")
@@ -308,7 +311,7 @@ class Controller:
             "mu_max2": self.singularity.max_damping**2, "det_threshold": self.singularity.threshold**2,
         }
 
-    def _nonlinearity_callback(self) -> Any:
+    def _nonlinearity_callback(self) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None:
         if self.nonlinearity.atan_scale() is not None:
             return None
         p = self.nonlinearity
@@ -362,7 +365,8 @@ class Controller:
         return self.saturation.limits
 
     # ------------------------------------------------------------ the step
-    def compute(self, q: Any, qd: Any, x_ref: Any, xd_ref: Any = None, xdd_ref: Any = None, *, t: float = 0.0) -> ControlStep:
+    def compute(self, q: ArrayLike, qd: ArrayLike, x_ref: ArrayLike, xd_ref: ArrayLike | None = None,
+                xdd_ref: ArrayLike | None = None, *, t: float = 0.0) -> ControlStep:
         """Commanded torque (8) and applied torque (2) for the state (q [rad], qd [rad/s]) and the
         reference (X_ref [m], Xd_ref [m/s], Xdd_ref [m/s^2]); None derivatives are zero. `t` [s]
         is the time for time-varying sub-tasks.
@@ -396,10 +400,10 @@ class Controller:
     def _shape(self) -> None:
         """The shaped torque as the applied one, and the storage rate -phi^T (u - Delta) with it."""
         step = self.step
-        self.shaping.apply(step.tau_cmd, self.control_period, out=step.tau_applied)  # type: ignore[union-attr]
+        cast(CommandShaper, self.shaping).apply(step.tau_cmd, self.control_period, out=step.tau_applied)  # set: compute
         self.law.signal("storage_rate")[...] = -float(step.phi @ (step.tau_applied - step.delta))
 
-    def _bind_normalised(self, q: Any, qd: Any, x_ref: Any, xd_ref: Any, xdd_ref: Any) -> None:
+    def _bind_normalised(self, q: ArrayLike, qd: ArrayLike, x_ref: ArrayLike, xd_ref: ArrayLike, xdd_ref: ArrayLike) -> None:
         robot, n, m = self.robot, self.robot.dof, self.robot.task_dim
         values = []
         for label, value, size in (("q", q, n), ("qd", qd, n), ("x_ref", x_ref, m), ("xd_ref", xd_ref, m),

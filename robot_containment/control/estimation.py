@@ -29,6 +29,7 @@ import abc
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError, StateError
 
@@ -67,20 +68,20 @@ class SignalEstimator(abc.ABC):
         self.period = _positive(period, "period", "s")
 
     @abc.abstractmethod
-    def reset(self, x=None, estimate=None) -> None:
+    def reset(self, x: ArrayLike | None = None, estimate: ArrayLike | None = None) -> None:
         """Forget the past: the next `update` starts from the sample `x` (None: from its own sample)
         with the current estimate `estimate` (None: zero)."""
 
     @abc.abstractmethod
-    def update(self, x, dt: float | None = None, out: np.ndarray | None = None) -> np.ndarray:
+    def update(self, x: ArrayLike, dt: float | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """Take the sample `x` taken `dt` [s] (default: `period`) after the previous one and
         return the estimate (in `out` when given)."""
 
     @abc.abstractmethod
-    def frequency_response(self, omega) -> np.ndarray:
+    def frequency_response(self, omega: ArrayLike) -> np.ndarray:
         """H(e^{j omega T}) for angular frequencies `omega` [rad/s] at the nominal period."""
 
-    def _checked(self, x, label: str) -> np.ndarray:
+    def _checked(self, x: ArrayLike, label: str) -> np.ndarray:
         """`x` as a finite float64 vector of `size` entries (no copy when it already is one).
 
         Raises:
@@ -138,7 +139,7 @@ class DerivativeEstimator(SignalEstimator):
         pole, T = self._nominal_pole, self.period
         return np.array([1.0 - pole, pole - 1.0]) / T, np.array([1.0, -pole])
 
-    def frequency_response(self, omega) -> np.ndarray:
+    def frequency_response(self, omega: ArrayLike) -> np.ndarray:
         """H(e^{j omega T}) = (1 - a) / T (1 - e^{-j omega T}) / (1 - a e^{-j omega T}).
 
         Args:
@@ -151,7 +152,7 @@ class DerivativeEstimator(SignalEstimator):
         pole = self._nominal_pole
         return (1.0 - pole) / self.period * (1.0 - z_inv) / (1.0 - pole * z_inv)
 
-    def reset(self, x=None, estimate=None) -> None:
+    def reset(self, x: ArrayLike | None = None, estimate: ArrayLike | None = None) -> None:
         """Forget the past.
 
         Args:
@@ -169,7 +170,7 @@ class DerivativeEstimator(SignalEstimator):
             self._previous[:] = self._checked(x, "x")
             self._have_previous = True
 
-    def update(self, x, dt: float | None = None, out: np.ndarray | None = None) -> np.ndarray:
+    def update(self, x: ArrayLike, dt: float | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """Take the next sample and return the derivative estimate y_k.
 
         Args:
@@ -231,7 +232,7 @@ class VelocityEstimator(DerivativeEstimator):
         """The number of joints."""
         return self.size
 
-    def reset(self, q=None, qd=None) -> None:
+    def reset(self, q: ArrayLike | None = None, qd: ArrayLike | None = None) -> None:
         """Start from the position `q` [rad] with velocity estimate `qd` [rad/s] (None: zero).
 
         Raises:

@@ -28,11 +28,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from ..model.robot import Robot
 
 DEFAULT_BANDWIDTH = 20.0  # [1/s] omega_max of the default gains
 DEFAULT_SAMPLED_MARGIN = 0.2  # rho: T lambda_max of the default gains
@@ -77,7 +80,7 @@ class Gains:
     @classmethod
     def for_robot(
         cls,
-        robot: Any,
+        robot: Robot,
         control_period: float = 1e-3,
         *,
         q: np.ndarray | None = None,

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError, StateError
 
@@ -52,7 +53,7 @@ class Reference(ABC):
 class Constant(Reference):
     """X_d(t) = point."""
 
-    def __init__(self, point: Sequence[float]):
+    def __init__(self, point: ArrayLike) -> None:
         self.point = _vector(point, "Constant point")
         self.dim = len(self.point)
         self._zero = np.zeros(self.dim)
@@ -71,7 +72,7 @@ class Harmonic(Reference):
     `Harmonic(offset=c, amplitude=r, rate=1, phase=[0, pi/2])` (see `Harmonic.ellipse`).
     """
 
-    def __init__(self, offset, amplitude, rate=1.0, phase=0.0):
+    def __init__(self, offset: ArrayLike, amplitude: ArrayLike, rate: ArrayLike = 1.0, phase: ArrayLike = 0.0) -> None:
         self.offset = _vector(offset, "harmonic offset")
         self.dim = len(self.offset)
         self.amplitude = np.broadcast_to(_vector(amplitude, "harmonic amplitude"), (self.dim,)).copy()
@@ -80,7 +81,7 @@ class Harmonic(Reference):
         self._params = np.vstack([self.offset, self.amplitude, self.rate, self.phase])
 
     @classmethod
-    def ellipse(cls, center, semi_axes, rate: float = 1.0) -> Harmonic:
+    def ellipse(cls, center: ArrayLike, semi_axes: ArrayLike, rate: float = 1.0) -> Harmonic:
         """The paper's form (17): [c_x + a sin(rate t), c_y + b cos(rate t)]."""
         return cls(center, semi_axes, rate, [0.0, math.pi / 2])
 
@@ -97,7 +98,7 @@ class Circle(Harmonic):
     """X_d(t) = center + radius [cos(rate t + phase), sin(rate t + phase)] (SPEC section 5):
     two harmonics, x with phase + pi/2 and y with phase."""
 
-    def __init__(self, center, radius: float, rate: float = 1.0, phase: float = 0.0):
+    def __init__(self, center: ArrayLike, radius: float, rate: float = 1.0, phase: float = 0.0) -> None:
         center = _vector(center, "circle center", 2)
         if not (radius > 0 and math.isfinite(radius)):
             raise ConfigurationError(f"circle radius = {radius} must be > 0 [m]")
@@ -108,7 +109,7 @@ class Circle(Harmonic):
 class MinimumJerk(Reference):
     """Rest-to-rest quintic segments through `waypoints` at `times` (held before and after)."""
 
-    def __init__(self, waypoints: Sequence[Sequence[float]], times: Sequence[float]):
+    def __init__(self, waypoints: ArrayLike, times: ArrayLike) -> None:
         try:
             self.points = np.asarray(waypoints, dtype=float)
         except (TypeError, ValueError):
@@ -141,7 +142,7 @@ class MinimumJerk(Reference):
 class CallableReference(Reference):
     """A user function t -> (x, xd, xdd)."""
 
-    def __init__(self, function: Callable[[float], Sample], dim: int):
+    def __init__(self, function: Callable[[float], Sample], dim: int) -> None:
         self.function, self.dim = function, dim
 
     def sample(self, t: float) -> Sample:

@@ -71,13 +71,14 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError, StateError
 
 _TWO_PI = 2.0 * math.pi
 
 
-def _positive_per_joint(value, size: int | None, name: str, unit: str) -> np.ndarray:
+def _positive_per_joint(value: ArrayLike, size: int | None, name: str, unit: str) -> np.ndarray:
     """`value` (scalar or per joint) as a positive, finite float vector of `size` entries.
 
     Args:
@@ -122,7 +123,7 @@ class CommandShaper(abc.ABC):
             bound without `dof`.
     """
 
-    def __init__(self, torque_limit, dof: int | None = None) -> None:
+    def __init__(self, torque_limit: ArrayLike, dof: int | None = None) -> None:
         if dof is None and np.ndim(torque_limit) == 0:
             raise ConfigurationError(
                 f"{type(self).__name__}: torque_limit = {torque_limit!r} is a scalar; give one bound per joint "
@@ -143,7 +144,7 @@ class CommandShaper(abc.ABC):
         """The last output [N m] (a copy)."""
         return self._state.copy()
 
-    def reset(self, tau=None) -> None:
+    def reset(self, tau: ArrayLike | None = None) -> None:
         """Set the shaper's state to S(tau) (default: zero torque), as if it had settled there.
 
         Args:
@@ -189,7 +190,7 @@ class CommandShaper(abc.ABC):
         out[:] = self._state
         return out
 
-    def _checked(self, tau) -> np.ndarray:
+    def _checked(self, tau: ArrayLike) -> np.ndarray:
         """`tau` as a finite float64 vector of `dof` entries (no copy when it already is one)."""
         if not (type(tau) is np.ndarray and tau.dtype == np.float64 and tau.shape == self._state.shape):
             tau = np.asarray(tau, dtype=float)
@@ -228,9 +229,9 @@ class TorqueRateLimiter(CommandShaper):
         ConfigurationError: A non-positive or non-finite bound or rate, or a size mismatch.
     """
 
-    def __init__(self, torque_limit, max_rate=1000.0, dof: int | None = None) -> None:
+    def __init__(self, torque_limit: ArrayLike, max_rate: ArrayLike = 1000.0, dof: int | None = None) -> None:
         if dof is None and np.ndim(torque_limit) == 0 and np.ndim(max_rate) == 1:
-            dof = len(max_rate)
+            dof = int(np.size(max_rate))  # ndim 1: its length
         super().__init__(torque_limit, dof)
         self.max_rate = _positive_per_joint(max_rate, self.dof, "max_rate", "N m/s")
         self._step = np.zeros(self.dof)  # r dt [N m]
@@ -266,9 +267,9 @@ class LowPassFilter(CommandShaper):
         ConfigurationError: A non-positive or non-finite bound or cutoff, or a size mismatch.
     """
 
-    def __init__(self, torque_limit, cutoff_hz=100.0, dof: int | None = None) -> None:
+    def __init__(self, torque_limit: ArrayLike, cutoff_hz: ArrayLike = 100.0, dof: int | None = None) -> None:
         if dof is None and np.ndim(torque_limit) == 0 and np.ndim(cutoff_hz) == 1:
-            dof = len(cutoff_hz)
+            dof = int(np.size(cutoff_hz))  # ndim 1: its length
         super().__init__(torque_limit, dof)
         self.cutoff_hz = _positive_per_joint(cutoff_hz, self.dof, "cutoff_hz", "Hz")
         self._rate = _TWO_PI * self.cutoff_hz  # 1 / T_c [1/s]

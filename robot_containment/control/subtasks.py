@@ -14,12 +14,16 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from ..model.robot import Robot
 
 
 def _check_gain(gain: float, name: str) -> float:
@@ -105,7 +109,7 @@ class JointCombinationCost(QuadraticSubTask):
     Note (SPEC): it is zero at the stretched, singular pose; it smooths the posture.
     """
 
-    def __init__(self, dof: int, scale: float = 0.005, coefficients: Sequence[float] = (1.0, -2.0, 1.0),
+    def __init__(self, dof: int, scale: float = 0.005, coefficients: ArrayLike = (1.0, -2.0, 1.0),
                  gain: float = 1.0) -> None:
         c = np.asarray(coefficients, dtype=float)
         if c.ndim != 1 or len(c) == 0 or len(c) > dof or not np.all(np.isfinite(c)):
@@ -137,7 +141,7 @@ class JointPostureCost(QuadraticSubTask):
         weights: w_j per joint (default 1).
     """
 
-    def __init__(self, q_ref: Sequence[float], gain: float = 1.0, weights: Sequence[float] | None = None) -> None:
+    def __init__(self, q_ref: ArrayLike, gain: float = 1.0, weights: ArrayLike | None = None) -> None:
         try:
             q = np.asarray(q_ref, dtype=float)
             w = np.ones(len(q)) if weights is None else np.asarray(weights, dtype=float)
@@ -154,7 +158,7 @@ class JointPostureCost(QuadraticSubTask):
         self.offset = float(0.5 * np.sum(w * q**2))
 
 
-def _limits(lower: Sequence[float], upper: Sequence[float], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _limits(lower: ArrayLike, upper: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(lower, upper, bounded mask); unbounded joints (an infinite limit) are skipped by the costs."""
     lower_arr, upper_arr = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     if lower_arr.ndim != 1 or lower_arr.shape != upper_arr.shape:
@@ -171,20 +175,20 @@ class JointLimitCost(QuadraticSubTask):
     """Eq. (19): f = 1/2 sum_j ((q_j - q_mid_j) / (q_max_j - q_min_j))^2 over the bounded joints,
     q_mid the range's centre; joints without finite limits are skipped."""
 
-    def __init__(self, lower: Sequence[float], upper: Sequence[float], gain: float = 1.0) -> None:
+    def __init__(self, lower: ArrayLike, upper: ArrayLike, gain: float = 1.0) -> None:
         self.lower, self.upper, self.bounded = _limits(lower, upper, "JointLimitCost")
         self.dof = len(self.lower)
         self.gain = _check_gain(gain, "JointLimitCost")
-        lower, upper = np.where(self.bounded, self.lower, 0.0), np.where(self.bounded, self.upper, 1.0)
-        span2 = (upper - lower) ** 2
-        mid = np.where(self.bounded, 0.5 * (lower + upper), 0.0)
+        lo, hi = np.where(self.bounded, self.lower, 0.0), np.where(self.bounded, self.upper, 1.0)
+        span2 = (hi - lo) ** 2
+        mid = np.where(self.bounded, 0.5 * (lo + hi), 0.0)
         weight = np.where(self.bounded, 1.0 / span2, 0.0)
         self.Q = np.diag(weight)
         self.r = weight * mid
         self.offset = float(0.5 * np.sum(weight * mid**2))
 
     @classmethod
-    def from_robot(cls, robot: Any, gain: float = 1.0) -> JointLimitCost:
+    def from_robot(cls, robot: Robot, gain: float = 1.0) -> JointLimitCost:
         """(19) with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain)
 
@@ -198,7 +202,7 @@ class JointLimitBarrierCost(SubTask):
     second-order Taylor polynomial taken at that point, so Psi stays finite if a joint overshoots.
     """
 
-    def __init__(self, lower: Sequence[float], upper: Sequence[float], gain: float = 1.0, margin: float = 0.02) -> None:
+    def __init__(self, lower: ArrayLike, upper: ArrayLike, gain: float = 1.0, margin: float = 0.02) -> None:
         self.lower, self.upper, self.bounded = _limits(lower, upper, "JointLimitBarrierCost")
         self.dof = len(self.lower)
         self.gain = _check_gain(gain, "JointLimitBarrierCost")
@@ -239,7 +243,7 @@ class JointLimitBarrierCost(SubTask):
         return self._evaluate(q)[2] * qd
 
     @classmethod
-    def from_robot(cls, robot: Any, gain: float = 1.0, margin: float = 0.02) -> JointLimitBarrierCost:
+    def from_robot(cls, robot: Robot, gain: float = 1.0, margin: float = 0.02) -> JointLimitBarrierCost:
         """The barrier with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain, margin)
 
@@ -247,7 +251,7 @@ class JointLimitBarrierCost(SubTask):
 class _Kinematics:
     """Joint Jacobians and their rate of a robot's model on a private Pinocchio data."""
 
-    def __init__(self, robot: Any) -> None:
+    def __init__(self, robot: Robot) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -267,7 +271,7 @@ class ManipulabilityCost(SubTask):
     numerically.
     """
 
-    def __init__(self, robot: Any, gain: float = 1.0, step: float = 1e-6) -> None:
+    def __init__(self, robot: Robot, gain: float = 1.0, step: float = 1e-6) -> None:
         self.robot, self.dof, self.step = robot, robot.dof, step
         self.gain = _check_gain(gain, "ManipulabilityCost")
         self._evaluator = robot.task.evaluator(robot.model.createData())
@@ -328,7 +332,7 @@ class OrientationCost(SubTask):
         gain: k of Psi = -k grad f [1/s].
     """
 
-    def __init__(self, robot: Any, frame: str | None = None, target: OrientationTarget | None = None,
+    def __init__(self, robot: Robot, frame: str | None = None, target: OrientationTarget | None = None,
                  gain: float = 1.0) -> None:
         self.robot, self.dof = robot, robot.dof
         self.gain = _check_gain(gain, "OrientationCost")
@@ -358,7 +362,8 @@ class OrientationCost(SubTask):
             zero = np.zeros(3)
             self._target = lambda t: (R_d, zero)
 
-    def _state(self, q: np.ndarray, qd: np.ndarray, t: float):
+    def _state(self, q: np.ndarray, qd: np.ndarray,
+               t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         self._kinematics.at(q, qd)
         d = self._kinematics.data
         R = np.array(d.oMf[self._frame_id].rotation)
@@ -442,13 +447,13 @@ class SubTaskSum(SubTask):
         return sum(w * s.gain * s.cost(q, t) for w, s in zip(self.weights, self.tasks))
 
     def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
-        return sum(w * s.gain * s.gradient(q, t) for w, s in zip(self.weights, self.tasks))
+        return cast(np.ndarray, sum(w * s.gain * s.gradient(q, t) for w, s in zip(self.weights, self.tasks)))
 
     def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
-        return sum(w * s.gain * s.hessian(q, t) for w, s in zip(self.weights, self.tasks))
+        return cast(np.ndarray, sum(w * s.gain * s.hessian(q, t) for w, s in zip(self.weights, self.tasks)))
 
     def gradient_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
-        return sum(w * s.gain * s.gradient_rate(q, qd, t) for w, s in zip(self.weights, self.tasks))
+        return cast(np.ndarray, sum(w * s.gain * s.gradient_rate(q, qd, t) for w, s in zip(self.weights, self.tasks)))
 
     def split(self) -> tuple[tuple[np.ndarray, np.ndarray], list[tuple[float, SubTask]]]:
         """The summed quadratic form of the quadratic members, and the (weight, task) others."""

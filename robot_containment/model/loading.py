@@ -28,10 +28,11 @@ import os
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -86,7 +87,7 @@ class ExampleRobot:
     """
 
     name: str
-    loader: type
+    loader: Any  # example_robot_data's loader class (untyped)
     urdf_path: Path | None
     package_dir: Path | None
     free_flyer: bool
@@ -140,9 +141,10 @@ def load_model(
         MeshNotFoundError: A mesh does not resolve to a file.
     """
     dirs = _check_arguments(source, package_dirs, load_geometry, name, locked_configuration)
+    selected: Collection[str] | None = joints
     if joints is not None and not isinstance(joints, (str, bytes)):
         try:  # a generator is read once; a set has no order to check
-            joints = set(joints) if isinstance(joints, (set, frozenset)) else list(joints)
+            selected = set(joints) if isinstance(joints, (set, frozenset)) else list(joints)
         except TypeError:
             pass  # select_joints explains
     if isinstance(source, Path):
@@ -150,22 +152,22 @@ def load_model(
     else:
         text, is_path = source, False
     if not is_path and text.lstrip().startswith("<"):
-        return _load_xml(text, "<URDF string>", Path.cwd(), dirs, joints, locked_joints, locked_configuration,
+        return _load_xml(text, "<URDF string>", Path.cwd(), dirs, selected, locked_joints, locked_configuration,
                          load_geometry, name)
     path = Path(text)
     if is_path or path.suffix.lower() in (".urdf", ".xml") or path.exists() or os.sep in text or "/" in text:
-        return _load_xml(_read_file(path), str(path), path.parent, dirs, joints, locked_joints, locked_configuration,
+        return _load_xml(_read_file(path), str(path), path.parent, dirs, selected, locked_joints, locked_configuration,
                          load_geometry, name)
     robot = example_robot(text)
     if robot.urdf_path is None or robot.custom:
-        return _load_with_loader(robot, joints, locked_joints, locked_configuration, load_geometry, name)
+        return _load_with_loader(robot, selected, locked_joints, locked_configuration, load_geometry, name)
     rotor_srdf = robot.srdf_path if robot.rotor_parameters else None
     return _load_xml(_read_file(robot.urdf_path), f"example_robot_data:{robot.name}", robot.urdf_path.parent,
-                     dirs + [robot.package_dir], joints, locked_joints, locked_configuration, load_geometry,
+                     dirs + [cast(Path, robot.package_dir)], selected, locked_joints, locked_configuration, load_geometry,
                      name or robot.name, free_flyer=robot.free_flyer, rotor_srdf=rotor_srdf)
 
 
-def _check_arguments(source, package_dirs, load_geometry, name, locked_configuration) -> list[Path]:
+def _check_arguments(source: Any, package_dirs: Any, load_geometry: Any, name: Any, locked_configuration: Any) -> list[Path]:
     if not isinstance(source, (str, Path)) or not str(source).strip():
         raise ModelError(f"source {source!r} is not a model: give a URDF file path, URDF text (starting with '<') or "
                          "an example_robot_data robot name such as 'panda'", value=source, key="source")
@@ -209,8 +211,9 @@ def _read_file(path: Path) -> str:
 
 
 # --------------------------------------------------------------------- the XML
-def _load_xml(xml: str, label: str, base_dir: Path, package_dirs: list[Path], joints, locked_joints,
-              locked_configuration, load_geometry: bool, name: str | None, *, free_flyer: bool = False,
+def _load_xml(xml: str, label: str, base_dir: Path, package_dirs: list[Path], joints: Collection[str] | None,
+              locked_joints: Sequence[str], locked_configuration: Mapping[str, Any] | None, load_geometry: bool,
+              name: str | None, *, free_flyer: bool = False,
               rotor_srdf: Path | None = None) -> LoadedModel:
     """The common pipeline: check the XML, build, lock, check the result."""
     if "\x00" in xml:
@@ -401,7 +404,8 @@ def _build_visual(model: pin.Model, xml: str, label: str, base_dir: Path,
 
 
 # ---------------------------------------------------------------------- locking
-def _locked_positions(model: pin.Model, selection: JointSelection, locked_configuration, label: str) -> np.ndarray:
+def _locked_positions(model: pin.Model, selection: JointSelection, locked_configuration: Mapping[str, Any] | None,
+                      label: str) -> np.ndarray:
     """The full model's configuration with the locked joints at their given or neutral positions."""
     q_ref = pin.neutral(model)
     names = list(selection.all_joints)
@@ -439,8 +443,9 @@ def _locked_positions(model: pin.Model, selection: JointSelection, locked_config
     return q_ref
 
 
-def _reduce(model: pin.Model, visual: pin.GeometryModel | None, selection: JointSelection, locked_configuration,
-            label: str, joints: Sequence[str] | None):
+def _reduce(model: pin.Model, visual: pin.GeometryModel | None, selection: JointSelection,
+            locked_configuration: Mapping[str, Any] | None, label: str,
+            joints: Collection[str] | None) -> tuple[pin.Model, pin.GeometryModel | None]:
     """Lock the selection's locked joints at the neutral configuration, overridden by
     `locked_configuration`; check that `joints=[...]` was given in the model's order."""
     q_ref = _locked_positions(model, selection, locked_configuration, label)
@@ -460,7 +465,7 @@ def _reduce(model: pin.Model, visual: pin.GeometryModel | None, selection: Joint
 
 
 # -------------------------------------------------------- example_robot_data
-def _robots_table() -> tuple[Mapping[str, type], object]:
+def _robots_table() -> tuple[Mapping[str, Any], object]:
     """`ROBOTS` and the module holding `getModelPath`, from example_robot_data (<= 5: one
     package) or example-robot-data-loaders (>= 6: the Python loaders, same module name, or
     `example_robot_data_loaders`)."""
@@ -491,7 +496,7 @@ def _erd_names_like(text: str) -> list[str]:
     return [by_lower[n] for n in difflib.get_close_matches(text.lower(), list(by_lower), n=1, cutoff=0.75)]
 
 
-def _model_dir(loader: type, relative: str, module: object) -> Path:
+def _model_dir(loader: Any, relative: str, module: object) -> Path:
     """The folder above `<robot>_description` (example_robot_data's `robots/` folder)."""
     if getattr(loader, "model_path", None):
         return Path(loader.model_path)
@@ -531,7 +536,8 @@ def example_robot(robot_name: str) -> ExampleRobot:
     base = next((b for b in loader.__mro__ if b.__name__ == "RobotLoader"), None)
     custom = base is None or loader.__init__ is not base.__init__
     urdf_file = getattr(loader, "urdf_filename", "")
-    if not urdf_file or getattr(loader, "sdf_filename", ""):
+    sdf_file = getattr(loader, "sdf_filename", "")
+    if not urdf_file or sdf_file:
         free_flyer = bool(getattr(loader, "free_flyer", False))
         return ExampleRobot(robot_name, loader, None, None, free_flyer, None, False, True)
     relative = os.path.join(loader.path, loader.urdf_subpath, urdf_file)
@@ -543,7 +549,8 @@ def example_robot(robot_name: str) -> ExampleRobot:
                         bool(getattr(loader, "has_rotor_parameters", False)), custom)
 
 
-def _load_with_loader(robot: ExampleRobot, joints, locked_joints, locked_configuration, load_geometry: bool,
+def _load_with_loader(robot: ExampleRobot, joints: Collection[str] | None, locked_joints: Sequence[str],
+                      locked_configuration: Mapping[str, Any] | None, load_geometry: bool,
                       name: str | None) -> LoadedModel:
     """Instantiate a loader that does more than read a URDF (SDF, custom __init__), then lock
     and validate its model."""

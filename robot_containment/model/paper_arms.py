@@ -7,6 +7,7 @@ Section VII (SPEC sections 4 and 5) and `write_paper_urdfs` writes them to a fol
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,7 +81,7 @@ class PlanarArmSpec:
                     )
 
 
-def _origin(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
+def _origin(xyz: Sequence[float] = (0.0, 0.0, 0.0), rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
     """Homogeneous transform of a URDF origin (xyz, rpy with R = Rz(y) Ry(p) Rx(r))."""
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)

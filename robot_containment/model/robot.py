@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..control.kernel.binding import verify_live_data
 from ..errors import ModelError, StateError
@@ -132,7 +133,7 @@ class Robot:
         package_dirs: Sequence[str | Path] = (),
         load_geometry: bool = True,
         name: str | None = None,
-        base_placement=None,
+        base_placement: Any = None,
     ) -> Robot:
         """Load from a URDF path, a URDF string (starts with '<') or an example_robot_data name.
 
@@ -208,7 +209,7 @@ class Robot:
                     obj.placement = base * obj.placement
                     self.visual_model.geometryObjects[i] = obj
 
-    def check_state(self, q: Any, qd: Any = None) -> None:
+    def check_state(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         """Raise `StateError` if q (or qd) has the wrong size, is complex, or has a non-finite entry."""
         for label, vec, size in (("q", q, self.model.nq), ("qd", qd, self.model.nv)):
             if vec is None:
@@ -350,7 +351,7 @@ class Robot:
                 f"task_axes='{self.task_axes}')")
 
 
-def paper_robot(name: str, **kwargs) -> Robot:
+def paper_robot(name: str, **kwargs: Any) -> Robot:
     """One of the paper's arms from the shipped `urdf/<name>.urdf` (task frame `tip`)."""
     from ..model.paper_arms import PAPER_ARMS
 

@@ -37,8 +37,9 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -129,7 +130,7 @@ class JointSelection:
 
 
 # --------------------------------------------------------------------- helpers
-def _error(source: str, text: str, *, joint: str | None = None, value=None, **data) -> ModelError:
+def _error(source: str, text: str, *, joint: str | None = None, value: Any = None, **data: Any) -> ModelError:
     return ModelError(f"{source}: {text}", joint=joint, value=value, **data)
 
 
@@ -139,7 +140,7 @@ def _xacro_hint(text: str) -> str:
     return ""
 
 
-def parse_number(text: str | None, where: str, source: str, *, joint: str | None = None, **data) -> float:
+def parse_number(text: str | None, where: str, source: str, *, joint: str | None = None, **data: Any) -> float:
     """A finite URDF number from an attribute's text.
 
     Args:
@@ -169,7 +170,7 @@ def parse_number(text: str | None, where: str, source: str, *, joint: str | None
 
 
 def parse_vector(text: str | None, size: int, where: str, source: str, *, joint: str | None = None,
-                 **data) -> np.ndarray:
+                 **data: Any) -> np.ndarray:
     """`size` finite numbers separated by spaces (a URDF vector attribute such as xyz or rpy).
 
     Raises:
@@ -189,7 +190,7 @@ def parse_vector(text: str | None, size: int, where: str, source: str, *, joint:
 
 
 def _optional_number(element: ET.Element | None, attribute: str, default: float | None, where: str, source: str,
-                     **data) -> float | None:
+                     **data: Any) -> float | None:
     if element is None or element.get(attribute) is None:
         return default
     return parse_number(element.get(attribute), f"{where} <{element.tag} {attribute}>", source, attribute=attribute,
@@ -203,7 +204,7 @@ def _required_name(element: ET.Element, what: str, source: str) -> str:
     return name
 
 
-def _check_origin(parent: ET.Element, where: str, source: str, **data) -> None:
+def _check_origin(parent: ET.Element, where: str, source: str, **data: Any) -> None:
     origin = parent.find("origin")
     if origin is None:
         return
@@ -580,8 +581,8 @@ class UrdfDocument:
                 raise _error(source, f"joint '{joint.name}' has a negative effort limit {joint.effort:g}; effort is "
                              f"the largest |torque| [N m] (or force [N]) and must be >= 0; joints are {names}",
                              joint=joint.name, value=joint.effort, attribute="effort")
-            bounded = joint.type in ("revolute", "prismatic") and joint.lower is not None and joint.upper is not None
-            if bounded and joint.lower > joint.upper:
+            lower, upper = joint.lower, joint.upper
+            if joint.type in ("revolute", "prismatic") and lower is not None and upper is not None and lower > upper:
                 raise _error(source, f"joint '{joint.name}' has lower limit {joint.lower:g} > upper limit "
                              f"{joint.upper:g}; swap them; joints are {names}", joint=joint.name,
                              value=(joint.lower, joint.upper), attribute="limit")
@@ -619,7 +620,7 @@ class UrdfDocument:
         for name in reversed(order):  # the deepest joint first: giving its link a mass may fix the others
             child = self.joints[name].child
             carried = self.subtree(child)
-            if all(self.links[n].inertial is None or self.links[n].inertial.mass == 0 for n in carried):
+            if all((inertial := self.links[n].inertial) is None or inertial.mass == 0 for n in carried):
                 raise _error(source, f"joint '{name}' moves no mass: the links it moves ({carried}) have no <inertial> "
                              "(or mass 0), so the joint-space inertia matrix M would be singular. Give link "
                              f"'{child}' an <inertial> with mass > 0, or lock the joint (locked_joints=['{name}']); "
@@ -672,7 +673,7 @@ def unsupported_joint_error(source: str, joint: str, kind: str, names: Sequence[
 
 
 # ----------------------------------------------------------------- selection
-def select_joints(names: Sequence[str], joints: Sequence[str] | None, locked_joints: Sequence[str], source: str,
+def select_joints(names: Sequence[str], joints: Collection[str] | None, locked_joints: Sequence[str], source: str,
                   *, fixed: Sequence[str] = ()) -> JointSelection:
     """Resolve `joints=[...]` / `locked_joints=[...]` against a model's movable joints.
 
@@ -774,7 +775,7 @@ def validate_model(model: pin.Model, source: str, *, name: str | None = None) ->
     """
     names = list(model.names)[1:]
 
-    def fail(text: str, **kwargs) -> ModelError:
+    def fail(text: str, **kwargs: Any) -> ModelError:
         return ModelError(f"{source}: {text}", robot=name, **kwargs)
 
     if model.njoints < 2 or model.nv == 0:

@@ -56,13 +56,17 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike, DTypeLike
 
 from ..control.controller import Controller
 from ..control.shaping import CommandShaper
 from ..errors import ConfigurationError, StateError
+
+if TYPE_CHECKING:
+    from ..team.graph import Team
 
 Watchdog = Literal["hold", "zero"]
 State = tuple[np.ndarray, np.ndarray]
@@ -138,7 +142,7 @@ class TeamTarget(LoopTarget):
 
     single = False
 
-    def __init__(self, team: Any, dofs: Sequence[int] | None = None) -> None:
+    def __init__(self, team: Team, dofs: Sequence[int] | None = None) -> None:
         if not callable(getattr(team, "compute_torques", None)):
             raise ConfigurationError(
                 f"{type(team).__name__} has no compute_torques(t, states) method; give a Controller with "
@@ -185,10 +189,10 @@ def as_loop_target(target: Any, reference: Any = None, dofs: Sequence[int] | Non
 class _Growing:
     """A (capacity, *shape) array that doubles when full."""
 
-    def __init__(self, shape: tuple[int, ...], dtype, capacity: int) -> None:
+    def __init__(self, shape: tuple[int, ...], dtype: DTypeLike, capacity: int) -> None:
         self.data = np.zeros((max(capacity, 1),) + shape, dtype=dtype)
 
-    def put(self, k: int, value) -> None:
+    def put(self, k: int, value: ArrayLike) -> None:
         if k >= len(self.data):
             grown = np.zeros((2 * len(self.data),) + self.data.shape[1:], dtype=self.data.dtype)
             grown[: len(self.data)] = self.data
@@ -387,10 +391,10 @@ class ControlLoop:
         self._stop_requested = False
         self.log: LoopLog | None = None
 
-    def _shapers(self, shaping) -> list[CommandShaper | None]:
+    def _shapers(self, shaping: CommandShaper | Sequence[CommandShaper | None] | None) -> list[CommandShaper | None]:
         if shaping is None:
             return [None] * len(self.dofs)
-        members = [shaping] if isinstance(shaping, CommandShaper) else list(shaping)
+        members: list[CommandShaper | None] = [shaping] if isinstance(shaping, CommandShaper) else list(shaping)
         if len(members) != len(self.dofs):
             raise ConfigurationError(f"{len(members)} shapers for {len(self.dofs)} robots; give one per robot (or None)",
                                      key="shaping")
@@ -449,7 +453,7 @@ class ControlLoop:
         self._send_zero(None)
         return log
 
-    def _cycle_limit(self, duration, cycles) -> int | None:
+    def _cycle_limit(self, duration: float | None, cycles: int | None) -> int | None:
         if cycles is not None:
             if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or cycles < 1:
                 raise ConfigurationError(f"cycles = {cycles!r} must be a positive integer", key="cycles", value=cycles)
@@ -518,15 +522,15 @@ class ControlLoop:
             skipped = k_next - k - 1
             k = k_next
 
-    def _store_computed(self, torques) -> None:
+    def _store_computed(self, torques: Any) -> None:
         try:
-            torques = list(torques)
+            returned = list(torques)
         except TypeError:
-            torques = [None]
-        if len(torques) != len(self.dofs):
-            raise StateError(f"the target returned {len(torques)} torques for {len(self.dofs)} robots; "
-                             "compute_torques must return one array per robot", value=len(torques))
-        for i, (tau, buffer) in enumerate(zip(torques, self._computed)):
+            returned = [None]
+        if len(returned) != len(self.dofs):
+            raise StateError(f"the target returned {len(returned)} torques for {len(self.dofs)} robots; "
+                             "compute_torques must return one array per robot", value=len(returned))
+        for i, (tau, buffer) in enumerate(zip(returned, self._computed)):
             arr = np.asarray(tau, dtype=float)
             if arr.shape != buffer.shape:
                 raise StateError(f"robot {i}: the target returned a torque of shape {arr.shape}, expected "

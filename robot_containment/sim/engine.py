@@ -17,16 +17,23 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Any
+from functools import partial
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..control.kernel.binding import LOG_NAMES, stepper
 from ..errors import ConfigurationError, DivergenceError, RobotContainmentWarning, StateError
 from .integrators import Integrator, make_integrator
 from .plant import COULOMB_VELOCITY, PinocchioPlant
 from .result import RobotLog
+
+if TYPE_CHECKING:
+    from ..control.controller import Controller
+    from ..control.estimation import DerivativeEstimator
+    from ..team.graph import Leader, Member, Team
 
 CYCLE_TOLERANCE = 1e-10  # [m/s^2] agreement of guessed and actual task accelerations in a cycle
 CYCLE_ITERATIONS = 50
@@ -55,7 +62,7 @@ class TeamEngine:
         plants: The plant of every member.
     """
 
-    def __init__(self, team: Any, rows: int, dt: float, integrator: str | Integrator = "rk4", *,
+    def __init__(self, team: Team, rows: int, dt: float, integrator: str | Integrator = "rk4", *,
                  control_period: float | None = None, sensor_noise: dict[str, float] | None = None,
                  control_delay: int = 0) -> None:
         self.team = team
@@ -69,7 +76,8 @@ class TeamEngine:
         if needs_period and control_period is None:
             raise ConfigurationError(f"{', '.join(needs_period)} needs sample-and-hold control: give a control period "
                                      "(e.g. control_period = dt)", key="control_period", value=needs_period[0])
-        self.plants = [m.plant if m.plant is not None else PinocchioPlant.from_robot(m.robot) for m in members]
+        self.plants = cast(list[PinocchioPlant],  # checked below
+                           [m.plant if m.plant is not None else PinocchioPlant.from_robot(m.robot) for m in members])
         for member, plant in zip(members, self.plants):
             if not isinstance(plant, PinocchioPlant):
                 raise ConfigurationError(f"robot '{member.name}': the integrator needs a PinocchioPlant (ODE plant), "
@@ -126,11 +134,11 @@ class TeamEngine:
                         for b, (calls, block) in enumerate(zip(self._aba, team.blocks))]
         self._warned_cycle = False
 
-    def _make_estimators(self) -> list[Any]:
+    def _make_estimators(self) -> list[DerivativeEstimator | None]:
         """A task-acceleration estimator for every member some follower reads with
         leader_acceleration = "estimated": filtered differences of its task velocity J qd."""
         team = self.team
-        estimators: list[Any] = [None] * len(team.members)
+        estimators: list[DerivativeEstimator | None] = [None] * len(team.members)
         if team.leader_acceleration != "estimated":
             return estimators
         from ..control.estimation import DerivativeEstimator
@@ -138,12 +146,12 @@ class TeamEngine:
         read = {n for f in team.followers for n in team.neighbours[f.name]}
         for k, member in enumerate(team.members):
             if member.name in read:
-                estimators[k] = DerivativeEstimator(member.robot.task_dim, float(self.control_period),
-                                                    team.acceleration_cutoff)
+                period = float(cast(float, self.control_period))  # not None: checked in __init__
+                estimators[k] = DerivativeEstimator(member.robot.task_dim, period, team.acceleration_cutoff)
         return estimators
 
     # ------------------------------------------------------------ set-up
-    def _allocate_log(self, member: Any, rows: int) -> RobotLog:
+    def _allocate_log(self, member: Member, rows: int) -> RobotLog:
         robot, ctrl = member.robot, member.controller
         n, m = robot.dof, robot.task_dim
         widths = {"q": n, "qd": n, "tau_cmd": n, "tau_applied": n, "limit_active": n, "X": m, "X_ref": m, "e": m,
@@ -152,17 +160,19 @@ class TeamEngine:
         return RobotLog(name=member.name, role=member.role, torque_limit=ctrl.torque_limit.copy(),
                         lower_limit=robot.lower_limits, upper_limit=robot.upper_limits, **arrays)
 
-    def _member_spec(self, k: int, member: Any) -> dict[str, Any]:
+    def _member_spec(self, k: int, member: Member) -> dict[str, Any]:
         team, plant, ref = self.team, self.plants[k], self.references[k]
         harmonic = None
         neighbours: tuple[int, ...] = ()
         weights = None
         if member.role == "leader":
-            form = member.reference.harmonic_form()
+            reference = cast("Leader", member).reference
+            assert reference is not None  # Leader.__post_init__ checked it
+            form = reference.harmonic_form()
             if form is not None:
                 harmonic = np.ascontiguousarray(form, dtype=float)
             else:
-                self.hooks.append(lambda t, r=member.reference, out=ref: r.sample_into(t, out))
+                self.hooks.append(partial(reference.sample_into, out=ref))
         else:
             neighbours = tuple(team.index[n] for n in team.neighbours[member.name])
             weights = self.weights[member.name]
@@ -171,10 +181,14 @@ class TeamEngine:
             if constant is not None:
                 weights[0] = constant
             else:
-                self.hooks.append(lambda t, w=schedule, out=weights: w.sample_into(t, out))
+                self.hooks.append(partial(schedule.sample_into, out=weights))
         if member.controller.python_subtasks:
             q, qd = self._views[k]
-            self.hooks.append(lambda t, c=member.controller, q=q, qd=qd: c.evaluate_python_subtasks(q, qd, t))
+
+            def python_subtasks(t: float, c: Controller = member.controller, q: np.ndarray = q, qd: np.ndarray = qd) -> None:
+                c.evaluate_python_subtasks(q, qd, t)
+
+            self.hooks.append(python_subtasks)
         log = self.logs[k]
         return {
             "law": member.controller.law.law, "offset": self.offsets[k],
@@ -187,7 +201,7 @@ class TeamEngine:
         }
 
     # ------------------------------------------------------------ state
-    def set_state(self, states: Sequence[tuple[Any, Any]]) -> None:
+    def set_state(self, states: Sequence[tuple[ArrayLike, ArrayLike]]) -> None:
         """Write [(q, qd), ...] (team order) into the state, validated."""
         members = self.team.members
         if len(states) != len(members):
@@ -202,7 +216,7 @@ class TeamEngine:
     def initial_state(self) -> None:
         """The members' q0, qd0 and zero storage integrals."""
         self.x[:] = 0.0
-        self.set_state([(m.q0, m.qd0) for m in self.team.members])
+        self.set_state([(m.q0, cast(np.ndarray, m.qd0)) for m in self.team.members])  # qd0: set by Member
 
     # ------------------------------------------------------------ evaluation
     def evaluate(self, stage: int, t: float, mode: int) -> None:
@@ -223,7 +237,7 @@ class TeamEngine:
                 self._iterate_cycle(b, abas, mode, t)
             if estimated and mode == MODE_CONTROL:
                 for k in estimated:
-                    self._estimators[k].update(self.task_velocity[k], out=self.estimate[k])
+                    cast("DerivativeEstimator", self._estimators[k]).update(self.task_velocity[k], out=self.estimate[k])
         st.derivative(stage)
 
     def control_instant(self, t: float) -> None:
@@ -248,7 +262,7 @@ class TeamEngine:
             self.evaluate(0, t, MODE_CONTROL)
         for k, shaper in enumerate(self.shapers):
             if shaper is not None:
-                shaper.apply(self.held_cmd[k], float(self.control_period), out=self.held_applied[k])
+                shaper.apply(self.held_cmd[k], float(cast(float, self.control_period)), out=self.held_applied[k])  # set: __init__
             if self.control_delay:
                 queue = self._delay[k]
                 queue.append((self.held_cmd[k].copy(), self.held_applied[k].copy()))
@@ -314,7 +328,7 @@ class TeamEngine:
         self.stepper.log(row, held)
 
     # ------------------------------------------------------------ user calls
-    def commands(self, t: float, states: Sequence[tuple[Any, Any]]) -> list[np.ndarray]:
+    def commands(self, t: float, states: Sequence[tuple[ArrayLike, ArrayLike]]) -> list[np.ndarray]:
         """Every member's qdd [rad/s^2] at time t for the states (the team's `commands`)."""
         saved = self.x.copy()
         self.set_state(states)

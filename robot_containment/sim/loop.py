@@ -20,7 +20,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from ..errors import AccuracyWarning, ConfigurationError
 from .engine import MODE_CONTINUOUS, MODE_HOLD, TeamEngine
 from .integrators import Integrator, make_integrator
 from .result import Result, RobotLog
+
+if TYPE_CHECKING:
+    from ..team.graph import Team
 
 MEMORY_FRACTION = 0.5  # of the available memory a log may use
 
@@ -60,7 +63,7 @@ def _size(count: float) -> str:
     return f"{count / 1024:.1f} KiB"
 
 
-def log_bytes(team: Any, rows: int) -> int:
+def log_bytes(team: Team, rows: int) -> int:
     """Bytes of the logs of `rows` rows for the team."""
     per_row = 0
     for member in team.members:
@@ -70,7 +73,7 @@ def log_bytes(team: Any, rows: int) -> int:
 
 
 def simulate(
-    team: Any,
+    team: Team,
     duration: float,
     dt: float = 1e-3,
     integrator: str | Integrator = "rk4",

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError, DivergenceError, ModelError, StateError
 from ..model.loading import example_robot, load_model, shipped_urdf_dir
@@ -50,7 +51,7 @@ MOVABLE = ("revolute", "continuous", "prismatic")
 INTEGRATORS = ("rk4", "euler", "implicit", "implicitfast")
 
 
-def _import_mujoco():
+def _import_mujoco() -> Any:
     try:
         import mujoco
     except ImportError as exc:  # pragma: no cover - mujoco is a dependency
@@ -131,7 +132,7 @@ def rewrite_urdf(
         root = ET.fromstring(xml)
     except ET.ParseError as exc:
         raise ModelError(f"{label} is not well-formed XML ({exc}); fix the URDF", value=label) from exc
-    joints = {j.get("name"): j for j in root.iter("joint") if j.get("name") is not None and j.get("type") is not None}
+    joints = {str(j.get("name")): j for j in root.iter("joint") if j.get("name") is not None and j.get("type") is not None}
     kept = list(kept_joints)
     for name in kept:
         if name not in joints:
@@ -171,7 +172,7 @@ def _drop_static_inertia(root: ET.Element) -> None:
     from it through fixed joints only): they do not move, so they do not enter M, C or G, and
     MuJoCo would reject their inertia if it is not physically valid (some URDFs ship such values
     on static parts, which Pinocchio accepts)."""
-    children: dict[str, list[str]] = {}
+    children: dict[str | None, list[str]] = {}
     has_parent = set()
     for joint in root.iter("joint"):
         parent, child = joint.find("parent"), joint.find("child")
@@ -278,7 +279,7 @@ class MujocoPlant:
             self._check_against(reference_model, label)
 
     # ---------------------------------------------------------------- building
-    def _compile(self, urdf: str, placement: pin.SE3, timestep: float, integrator: str, label: str):
+    def _compile(self, urdf: str, placement: pin.SE3, timestep: float, integrator: str, label: str) -> Any:
         mujoco = self._mj
         try:
             spec = mujoco.MjSpec.from_string(urdf)
@@ -373,7 +374,7 @@ class MujocoPlant:
                 out[i] = self.model.jnt_range[j, column]
         return out
 
-    def _vector(self, value, label: str) -> np.ndarray:
+    def _vector(self, value: ArrayLike, label: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
         if arr.shape != (self.dof,):
             raise StateError(f"plant '{self.name}': {label} has shape {arr.shape}, expected ({self.dof},) "
@@ -383,7 +384,7 @@ class MujocoPlant:
                              key=label, value=arr)
         return arr
 
-    def reset(self, q, qd=None) -> None:
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         """Start over at time 0 from (q [rad], qd [rad/s], default 0) with zero torque.
 
         Raises:
@@ -399,7 +400,7 @@ class MujocoPlant:
         mujoco.mj_forward(self.model, self.data)
         self._warnings = self._warning_count()
 
-    def set_torque(self, tau) -> None:
+    def set_torque(self, tau: ArrayLike) -> None:
         """Apply the joint torques `tau` [N m] (qfrc_applied), held until changed.
 
         Raises:
@@ -431,7 +432,7 @@ class MujocoPlant:
         return sum(int(self.data.warning[k].number) for k in (w.mjWARN_BADQACC, w.mjWARN_BADQVEL, w.mjWARN_BADQPOS))
 
     # ---------------------------------------------------------------- checks
-    def _at(self, q, qd, tau) -> Any:
+    def _at(self, q: ArrayLike, qd: ArrayLike | None, tau: ArrayLike | None) -> Any:
         data = self._scratch
         data.qpos[:] = 0.0
         data.qvel[:] = 0.0
@@ -444,17 +445,17 @@ class MujocoPlant:
         self._mj.mj_forward(self.model, data)
         return data
 
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """MuJoCo's joint-space inertia matrix M(q) (mj_fullM) in our joint order [kg m^2]."""
         data = self._at(q, None, None)
         self._mj.mj_fullM(self.model, data, self._full_m)
         return self._full_m[np.ix_(self._vadr, self._vadr)].copy()
 
-    def gravity(self, q) -> np.ndarray:
+    def gravity(self, q: ArrayLike) -> np.ndarray:
         """MuJoCo's gravity torque G(q) (qfrc_bias at zero velocity) in our joint order [N m]."""
         return self._at(q, None, None).qfrc_bias[self._vadr].copy()
 
-    def forward_dynamics(self, q, qd, tau, *, constraints: bool = False) -> np.ndarray:
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, *, constraints: bool = False) -> np.ndarray:
         """qdd [rad/s^2] for the state (q, qd) and the torque tau [N m].
 
         Args:
@@ -473,7 +474,7 @@ class MujocoPlant:
                 f"integrator={self.integrator!r})")
 
 
-def _quat_to_matrix(quat) -> np.ndarray:
+def _quat_to_matrix(quat: Sequence[float] | np.ndarray) -> np.ndarray:
     w, x, y, z = (float(v) for v in quat)
     return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
 

@@ -53,6 +53,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from ..errors import OutputError
@@ -384,7 +385,8 @@ def signals_deferred() -> Iterator[None]:
         yield
         return
     pending: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in (signal.SIGTERM, signal.SIGINT)}
+    previous: dict[int, Callable[[int, FrameType | None], Any] | int | None] = {
+        s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         yield
     finally:
@@ -532,7 +534,7 @@ def recover(target: Path) -> list[str]:
                 if m and (place == target or m["name"] == target.name):
                     kind = "inner" if place == target else m["kind"]
                     groups.setdefault(int(m["pid"]), {})[kind] = entry
-                elif _PROBE.fullmatch(entry.name) and not _alive(int(_PROBE.fullmatch(entry.name)["pid"])):
+                elif (probe_match := _PROBE.fullmatch(entry.name)) and not _alive(int(probe_match["pid"])):
                     probes.append(entry)
     try:
         for probe in probes:  # empty folders from a probe or a staging that a kill interrupted at once

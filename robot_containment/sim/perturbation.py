@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError
 
@@ -35,10 +36,10 @@ def _per_link(value: Any, count: int, name: str, default: float) -> np.ndarray:
 def perturbed_model(
     model: pin.Model,
     *,
-    mass_scale: Any = None,
-    inertia_scale: Any = None,
-    length_scale: Any = None,
-    joint_offset: Any = None,
+    mass_scale: ArrayLike | None = None,
+    inertia_scale: ArrayLike | None = None,
+    length_scale: ArrayLike | None = None,
+    joint_offset: ArrayLike | None = None,
 ) -> pin.Model:
     """A copy of `model` with the perturbations of the module docstring.
 

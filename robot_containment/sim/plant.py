@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..control.kernel.binding import verify_live_aba
 from ..errors import ConfigurationError
@@ -62,8 +63,8 @@ class PinocchioPlant(Plant):
         ddq: Pinocchio's ABA output buffer (live).
     """
 
-    def __init__(self, model: pin.Model, *, name: str = "plant", viscous_friction: Any = 0.0,
-                 coulomb_friction: Any = 0.0) -> None:
+    def __init__(self, model: pin.Model, *, name: str = "plant", viscous_friction: ArrayLike = 0.0,
+                 coulomb_friction: ArrayLike = 0.0) -> None:
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self.name = name

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -61,7 +62,7 @@ class Result:
     @property
     def V(self) -> np.ndarray:
         """The storage function (11) of the whole team."""
-        return sum(r.storage for r in self.robots)
+        return cast(np.ndarray, sum(r.storage for r in self.robots))  # a sum of arrays is an array
 
     @property
     def storage_jumps(self) -> np.ndarray:

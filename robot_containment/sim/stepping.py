@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,8 +21,12 @@ from ..errors import ConfigurationError
 from .engine import MODE_HOLD, TeamEngine
 from .result import Result
 
+if TYPE_CHECKING:
+    from ..team.graph import Team
+    from .mujoco_plant import MujocoPlant
 
-def mujoco_plants(team: Any, dt: float) -> list[Any]:
+
+def mujoco_plants(team: Team, dt: float) -> list[MujocoPlant]:
     """A `MujocoPlant` for every member, built from the robot's own source (file, text or
     example_robot_data name), joints and base placement, at timestep dt with MuJoCo's RK4.
 
@@ -47,7 +51,7 @@ def mujoco_plants(team: Any, dt: float) -> list[Any]:
     return plants
 
 
-def simulate_stepping(team: Any, plants: Sequence[Any], steps: int, dt: float, ratio: int, logged: list[int],
+def simulate_stepping(team: Team, plants: Sequence[MujocoPlant], steps: int, dt: float, ratio: int, logged: list[int],
                       *, sensor_noise: dict[str, float] | None = None, control_delay: int = 0,
                       progress: Callable[[int, int], None] | None = None,
                       on_step: Callable[[int, float, Result], None] | None = None, callback_every: int = 1,

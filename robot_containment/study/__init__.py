@@ -7,12 +7,19 @@ See `spec` for the study file format, `tasks` for the metric names and `runner` 
 Importing this package does not import dask, pandas or matplotlib (they load when a study runs).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 from .spec import Study, load_study, parse_study, shipped_studies
+
+if TYPE_CHECKING:
+    from .runner import StudyReport
 
 __all__ = ["Study", "load_study", "parse_study", "run_study", "shipped_studies"]
 
 
-def run_study(*args, **kwargs):  # thin lazy wrapper, see runner.run_study
+def run_study(*args: Any, **kwargs: Any) -> StudyReport:  # thin lazy wrapper, see runner.run_study
     """Run a study; see `robot_containment.study.runner.run_study` (imported lazily)."""
     from .runner import run_study as _run_study
 

@@ -28,7 +28,7 @@ OUTSIDE_COLOR = "#d62728"
 INSIDE_COLOR = "#1f77b4"
 
 
-def _pyplot():
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -309,7 +309,7 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
             ax.set_xlabel("follower's final distance to the hull [mm]")
             ax.set_ylabel("random plants")
             ax.legend(fontsize=7)
-        elif panel == "heat":
+        elif panel == "heat" and follower is not None:  # "heat" is only listed with a follower
             _heatmap(ax, grid, grid_keys, f"{follower.name}.hull_distance_rms_second_half",
                      f"{follower.name} hull distance RMS, 2nd half [m] (nominal plant)")
         ax.grid(alpha=0.3)

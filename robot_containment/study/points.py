@@ -268,7 +268,8 @@ def expand(study: Study, robots: list[RobotInfo]) -> list[Point]:
         raw += [("grid+draw", s, seed, {**g, **p}) for g in grid_points for s, seed, p in draw_points]
     if not raw:
         raw = [("nominal", None, None, {})]
-    points, seen = [], set()
+    points: list[Point] = []
+    seen: set[str] = set()
     for kind, sample, seed, params in raw:
         key = point_key(study, params)
         if key in seen:

@@ -142,8 +142,8 @@ class Distribution(abc.ABC):
 
 
 def _as_list(values: np.ndarray, size: int | None) -> Any:
-    values = [v.item() for v in np.atleast_1d(values)]
-    return values[0] if size is None else values
+    items = [v.item() for v in np.atleast_1d(values)]
+    return items[0] if size is None else items
 
 
 class Uniform(Distribution):

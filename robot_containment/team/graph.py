@@ -29,14 +29,20 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..control.controller import Controller
 from ..control.references import Reference
 from ..errors import ConfigurationError, GraphError
 from .weights import ConstantWeights, Weights
+
+if TYPE_CHECKING:
+    from ..model.robot import Robot
+    from ..sim.engine import TeamEngine
+    from ..sim.plant import Plant
 
 LeaderAcceleration = Literal["model", "omit", "estimated"]
 ACCELERATIONS = ("model", "omit", "estimated")
@@ -72,7 +78,7 @@ class Member:
     controller: Controller
     q0: np.ndarray
     qd0: np.ndarray | None = None
-    plant: Any = None
+    plant: Plant | None = None
 
     role = "member"
 
@@ -98,7 +104,7 @@ class Member:
                 "plant of the same arm", robot=self.name, key="plant")
 
     @property
-    def robot(self) -> Any:
+    def robot(self) -> Robot:
         """The controller's `Robot`."""
         return self.controller.robot
 
@@ -266,11 +272,12 @@ class Team:
             raise ConfigurationError(f"follower '{follower.name}': give one weight per neighbour {list(names)} "
                                      "(non-negative, summing to 1)", robot=follower.name, key="weights")
         if not isinstance(weights, Weights):
+            given = weights
             try:
-                weights = ConstantWeights(weights)
+                weights = ConstantWeights(given)
             except ConfigurationError as exc:
                 raise ConfigurationError(f"follower '{follower.name}': {exc}", robot=follower.name, key="weights",
-                                         value=list(weights)) from exc
+                                         value=list(given)) from exc
         if weights.count != len(names):
             raise ConfigurationError(
                 f"follower '{follower.name}': {weights.count} weights for {len(names)} neighbours {list(names)}; give "
@@ -339,13 +346,13 @@ class Team:
         return sum(w * np.asarray(points[n], dtype=float) for n, w in zip(self.neighbours[follower], a))
 
     # ------------------------------------------------------------ user loops
-    def commands(self, t: float, states: Sequence[tuple[Any, Any]]) -> list[np.ndarray]:
+    def commands(self, t: float, states: Sequence[tuple[ArrayLike, ArrayLike]]) -> list[np.ndarray]:
         """Evaluate every controller and plant at time t [s] for the states [(q, qd), ...] in team
         order; returns each member's joint acceleration (from its plant). The references are left
         in `references()`, the torques in each controller's `step`."""
         return self._evaluation().commands(t, states)
 
-    def compute_torques(self, t: float, states: Sequence[tuple[Any, Any]]) -> list[np.ndarray]:
+    def compute_torques(self, t: float, states: Sequence[tuple[ArrayLike, ArrayLike]]) -> list[np.ndarray]:
         """The applied torques [N m] of every member at time t for the states [(q, qd), ...] (for
         a real-time loop; "model" accelerations of the neighbours come from the plants, by default
         the controllers' own models)."""
@@ -357,7 +364,7 @@ class Team:
         """Each member's (X_ref, Xd_ref, Xdd_ref) of the last `commands` call."""
         return [r.copy() for r in self._evaluation().references]
 
-    def _evaluation(self) -> Any:
+    def _evaluation(self) -> TeamEngine:
         evaluation = getattr(self, "_evaluation_engine", None)
         if evaluation is None:
             from ..sim.engine import TeamEngine

@@ -48,7 +48,7 @@ class Weights(ABC):
 
 
 class ConstantWeights(Weights):
-    def __init__(self, weights: Sequence[float]):
+    def __init__(self, weights: Sequence[float]) -> None:
         self.a = _vector(weights, "weights")
         self.count = len(self.a)
         self._zero = np.zeros(self.count)
@@ -67,7 +67,7 @@ class ConstantWeights(Weights):
 class BlendedWeights(Weights):
     """a(t) moves from `start` to `end` between t0 and t1 along a minimum-jerk blend."""
 
-    def __init__(self, start: Sequence[float], end: Sequence[float], t0: float, t1: float):
+    def __init__(self, start: Sequence[float], end: Sequence[float], t0: float, t1: float) -> None:
         self.start, self.end = _vector(start, "blend start weights"), _vector(end, "blend end weights", len(start))
         if not t1 > t0:
             raise ConfigurationError(f"blended weights need t1 > t0, got t0 = {t0}, t1 = {t1}")
@@ -84,7 +84,7 @@ class BlendedWeights(Weights):
 class CallableWeights(Weights):
     """A user function t -> (a, ad, add); checked at every call."""
 
-    def __init__(self, function: Callable[[float], Sample], count: int):
+    def __init__(self, function: Callable[[float], Sample], count: int) -> None:
         self.function, self.count = function, count
 
     def sample(self, t: float) -> Sample:

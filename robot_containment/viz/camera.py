@@ -32,7 +32,7 @@ DEFAULT_DIRECTION = (1.0, -1.6, 0.8)  # from the target towards the eye: in fron
 SHIFTED_NODES = ("/meshcat", "/Grid", "/Axes")  # moved by -target so that the orbit centre is the target
 # Viewing directions for planar tasks: mostly along the plane's normal, a little from the side
 # and from above, so that arms drawn side by side (along the normal) stay apart on screen.
-PLANE_DIRECTIONS = {
+PLANE_DIRECTIONS: dict[tuple[int, ...], tuple[float, float, float]] = {
     (0, 2): (0.45, -1.0, 0.45),  # x-z plane (vertical arms): from the front
     (0, 1): (0.45, -1.0, 1.1),  # x-y plane (horizontal arms): from the front and above
     (1, 2): (1.0, 0.45, 0.45),  # y-z plane: from the side
@@ -101,7 +101,7 @@ def direction_for_axes(axes: Sequence[int]) -> tuple[float, float, float]:
     Returns:
         PLANE_DIRECTIONS for a plane, DEFAULT_DIRECTION otherwise (xyz or a single axis).
     """
-    return PLANE_DIRECTIONS.get(tuple(sorted(axes)), DEFAULT_DIRECTION)  # type: ignore[return-value]
+    return PLANE_DIRECTIONS.get(tuple(sorted(axes)), DEFAULT_DIRECTION)
 
 
 def _basis(forward: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

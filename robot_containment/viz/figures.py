@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import mpl_toolkits.mplot3d  # noqa: F401  (registers the "3d" projection)
+import mpl_toolkits.mplot3d  # type: ignore[import-untyped]  # noqa: F401  (registers the "3d" projection)
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -47,7 +47,7 @@ def _leaders(result: Result) -> list[RobotLog]:
 def _colors(result: Result) -> dict[str, tuple[float, ...]]:
     """Each robot's colour: leaders and followers numbered in order of appearance."""
     counts = {"leader": 0, "follower": 0}
-    colors = {}
+    colors: dict[str, tuple[float, ...]] = {}
     for log in result.robots:
         colors[log.name] = member_color(counts[log.role], log.role == "follower")
         counts[log.role] += 1
@@ -120,7 +120,7 @@ def task_space_figure(result: Result, title: str, hull_times_s: Sequence[float] 
         for i, log in enumerate(followers):
             ax.plot(*log.X[k, :2], "x", color=colors[log.name], ms=7)
             if i == 0:
-                ax.annotate(f"t = {time:g} s", log.X[k, :2], textcoords="offset points", xytext=(6, 4), fontsize=8)
+                ax.annotate(f"t = {time:g} s", (log.X[k, 0], log.X[k, 1]), textcoords="offset points", xytext=(6, 4), fontsize=8)
     ax.set_xlabel("task coordinate x [m]")
     ax.set_ylabel("task coordinate y [m]")
     ax.set_title(title)

@@ -25,17 +25,21 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..analysis.metrics import hull_edges
 from ..model.task_map import AXIS_INDEX
 from .palette import HULL_COLOR, TARGET_COLOR, hex_color
 from .recording import Frame
 
+if TYPE_CHECKING:
+    from ..model.robot import Robot
 
-def translation(p: Sequence[float]) -> np.ndarray:
+
+def translation(p: ArrayLike) -> np.ndarray:
     """The 4x4 homogeneous transform of a translation by p [m]."""
     T = np.eye(4)
     T[:3, 3] = p
@@ -78,13 +82,13 @@ class TaskPlane:
     base: tuple[float, float, float]
 
     @classmethod
-    def of(cls, name: str, axes: str | Sequence[int], base: Sequence[float]) -> TaskPlane:
+    def of(cls, name: str, axes: str | Sequence[int], base: Sequence[float] | np.ndarray) -> TaskPlane:
         """The plane of task axes such as "xz" (or world axis indices) through the point `base` [m]."""
         index = tuple(AXIS_INDEX[a] for a in axes) if isinstance(axes, str) else tuple(int(a) for a in axes)
-        return cls(name, index, tuple(float(b) for b in base))  # type: ignore[arg-type]
+        return cls(name, index, cast(tuple[float, float, float], tuple(float(b) for b in base)))
 
     @classmethod
-    def for_robot(cls, name: str, robot: Any, base: Sequence[float]) -> TaskPlane:
+    def for_robot(cls, name: str, robot: Robot, base: Sequence[float] | np.ndarray) -> TaskPlane:
         """The plane of a robot's task (its task map's axes) through the point `base` [m]."""
         return cls.of(name, robot.task.axis_index, base)
 
@@ -94,7 +98,7 @@ class TaskPlane:
         others = tuple(round(self.base[i], 9) for i in range(3) if i not in self.axes)
         return self.axes, others
 
-    def to_world(self, x: Sequence[float]) -> np.ndarray:
+    def to_world(self, x: Sequence[float] | np.ndarray) -> np.ndarray:
         """A task point (the first task frame's coordinates) as a world point [m] of this plane."""
         p = np.array(self.base, dtype=float)
         for value, axis in zip(x, self.axes):

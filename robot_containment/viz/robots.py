@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import ViewerError
 from ..model.robot import Robot
@@ -96,7 +97,7 @@ def loaded_triangles(geometry_object: pin.GeometryObject) -> tuple[np.ndarray, n
 def _visualizer_class() -> type:
     from pinocchio.visualize import MeshcatVisualizer
 
-    class RoleColoredVisualizer(MeshcatVisualizer):  # type: ignore[misc]
+    class RoleColoredVisualizer(MeshcatVisualizer):
         """Pinocchio's loader, except that a colour also replaces a mesh file's own materials."""
 
         def loadViewerGeometryObject(self, geometry_object: pin.GeometryObject, geometry_type: Any,
@@ -131,7 +132,7 @@ class RobotVisual:
     """
 
     def __init__(self, name: str, robot: Robot, color: Sequence[float] | None = None,
-                 offset: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+                 offset: ArrayLike = (0.0, 0.0, 0.0)) -> None:
         """Prepare the visuals (nothing is sent until `load`).
 
         Args:

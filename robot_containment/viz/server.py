@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 from ..errors import ViewerError
 
@@ -36,7 +37,7 @@ def probe_server(zmq_url: str, timeout: float = 3.0) -> str:
     """
     import zmq
 
-    socket = zmq.Context.instance().socket(zmq.REQ)
+    socket: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.REQ)
     socket.setsockopt(zmq.LINGER, 0)
     try:
         socket.connect(zmq_url)
@@ -131,10 +132,11 @@ def main() -> None:
 
     listen = tornado.web.Application.listen
 
-    def loopback_listen(self, port, address="127.0.0.1", **kwargs):  # type: ignore[no-untyped-def]
+    def loopback_listen(self: tornado.web.Application, port: int, address: str | None = "127.0.0.1",
+                        **kwargs: Any) -> tornado.httpserver.HTTPServer:
         return listen(self, port, address="127.0.0.1", **kwargs)
 
-    tornado.web.Application.listen = loopback_listen  # type: ignore[method-assign]
+    tornado.web.Application.listen = loopback_listen  # type: ignore[method-assign]  # a deliberate patch
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
     bridge = ZMQWebSocketBridge(host="127.0.0.1")

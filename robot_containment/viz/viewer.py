@@ -28,10 +28,12 @@ import contextlib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from functools import partial
 from pathlib import Path
-from typing import Any, Self
+from typing import TYPE_CHECKING, Any, Self, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError, OutputError, StateError, ViewerError
 from ..model.robot import Robot
@@ -49,6 +51,11 @@ from .palette import TARGET_COLOR, as_rgba, hex_color, role_colors
 from .recording import Frame, build_animation, thin, write_atomic
 from .robots import RobotVisual
 from .server import MeshcatServer, probe_server
+
+if TYPE_CHECKING:
+    from ..control.references import Reference
+    from ..sim.result import Result
+    from ..team.graph import Follower, Member, Team
 
 __all__ = ["ContainmentViewer", "MeshcatServer", "Viewer", "ViewerError", "make_display_callback"]
 
@@ -80,7 +87,7 @@ class Viewer:
     def __init__(self, robots: Robot | Sequence[Robot], *, zmq_url: str | None = None,
                  names: Sequence[str] | None = None,
                  colors: Sequence[Sequence[float] | str | int | None] | None = None,
-                 roles: Sequence[str] | None = None, offsets: Sequence[Sequence[float]] | None = None,
+                 roles: Sequence[str] | None = None, offsets: Sequence[ArrayLike] | None = None,
                  overlays: Sequence[Overlay] = (), camera_direction: Sequence[float] | None = None,
                  fill: float = 0.85) -> None:
         """Connect to (or start) a meshcat server and load the robots.
@@ -126,10 +133,10 @@ class Viewer:
         rgba = self._colors(count, colors, roles)
         if offsets is None:
             offsets = [(0.0, 0.0, 0.0)] * count
-        offsets = [np.asarray(o, dtype=float) for o in offsets]
-        if len(offsets) != count or any(o.shape != (3,) or not np.all(np.isfinite(o)) for o in offsets):
+        shifts = [np.asarray(o, dtype=float) for o in offsets]
+        if len(shifts) != count or any(o.shape != (3,) or not np.all(np.isfinite(o)) for o in shifts):
             raise ConfigurationError(f"offsets: give one finite (x, y, z) [m] per robot ({count})", key="offsets")
-        self.offsets = offsets
+        self.offsets = shifts
         if camera_direction is None:
             planes = {tuple(sorted(r.task.axis_index)) for r in self.robots}
             camera_direction = direction_for_axes(planes.pop()) if len(planes) == 1 else DEFAULT_DIRECTION
@@ -266,7 +273,7 @@ class Viewer:
         return qs
 
     def _make_frame(self, t: float, q: Any, transforms: Mapping[str, np.ndarray] | None,
-                    markers: Mapping[str, Sequence[float]] | None, data: dict[str, Any] | None = None) -> Frame:
+                    markers: Mapping[str, ArrayLike] | None, data: dict[str, Any] | None = None) -> Frame:
         if not math.isfinite(t):
             raise StateError(f"t = {t} s must be finite", key="t", value=t)
         qs = [x.copy() for x in self._configurations(q)]
@@ -323,7 +330,7 @@ class Viewer:
 
     # ------------------------------------------------------------------ public
     def display(self, q: Any, t: float = 0.0, *, transforms: Mapping[str, np.ndarray] | None = None,
-                markers: Mapping[str, Sequence[float]] | None = None) -> None:
+                markers: Mapping[str, ArrayLike] | None = None) -> None:
         """Show the robots at q now (the first call also frames the camera on them).
 
         Args:
@@ -339,7 +346,7 @@ class Viewer:
         self._show(self._make_frame(t, q, transforms, markers))
 
     def record(self, t: float, q: Any, *, transforms: Mapping[str, np.ndarray] | None = None,
-               markers: Mapping[str, Sequence[float]] | None = None) -> None:
+               markers: Mapping[str, ArrayLike] | None = None) -> None:
         """Keep a frame for `save_html` (nothing is sent to the scene; call `display` to watch live).
 
         Args:
@@ -443,7 +450,12 @@ class Viewer:
 
 
 # ---------------------------------------------------------------------- teams
-def _followers(team: Any) -> list[Any]:
+def _desired_point(reference: Reference, t: float) -> np.ndarray:
+    """A leader's desired task point X_d(t) [m] from its `Reference`."""
+    return reference.sample(t)[0]
+
+
+def _followers(team: Team) -> list[Follower]:
     """The team's followers: `team.followers` (graph teams) or `[team.follower]` (one follower)."""
     followers = getattr(team, "followers", None)
     if followers is None:
@@ -452,7 +464,7 @@ def _followers(team: Any) -> list[Any]:
     return list(followers)
 
 
-def _roles(team: Any) -> list[str]:
+def _roles(team: Team) -> list[str]:
     followers = _followers(team)
     roles = []
     for member in team.members:
@@ -483,7 +495,7 @@ class ContainmentViewer(Viewer):
     hull, the follower's target and its task point, and the traces of all task points.
     """
 
-    def __init__(self, team: Any, *, zmq_url: str | None = None, side_by_side: float = 0.0,
+    def __init__(self, team: Team, *, zmq_url: str | None = None, side_by_side: float = 0.0,
                  duration: float = 20.0, camera_direction: Sequence[float] | None = None) -> None:
         """Args:
             team: The team (`members`, `leaders`, `follower` or `followers`).
@@ -504,14 +516,14 @@ class ContainmentViewer(Viewer):
         super().__init__([m.robot for m in members], zmq_url=zmq_url, names=[m.name for m in members], roles=roles,
                          offsets=offsets)
         self._member_index = {id(m): k for k, m in enumerate(members)}
-        colors = [v.color for v in self._visuals]
+        colors = [cast(tuple[float, ...], v.color) for v in self._visuals]  # role colours: never None here
         leaders = [LeaderDrawing(m.name, self._index(m), colors[self._index(m)],
-                                 (lambda t, m=m: m.reference.sample(t)[0]) if getattr(m, "reference", None) else None)
+                                 partial(_desired_point, m.reference) if m.reference is not None else None)
                    for m in team.leaders]
         self.followers = _followers(team)
         self.planes: list[TaskPlane] = []
         followers_of: dict[Any, list[Any]] = {}
-        anchors = self.followers or list(team.leaders[:1])
+        anchors: list[Member] = [*self.followers] or list(team.leaders[:1])
         for member in anchors:
             k = self._index(member)
             plane = TaskPlane.for_robot(member.name, member.robot, self._visuals[k].task_point_world(member.q0))
@@ -537,14 +549,14 @@ class ContainmentViewer(Viewer):
             self.close()
             raise
 
-    def _index(self, member: Any) -> int:
+    def _index(self, member: Member) -> int:
         return self._member_index[id(member)]
 
-    def to_world(self, x: Sequence[float]) -> np.ndarray:
+    def to_world(self, x: Sequence[float] | np.ndarray) -> np.ndarray:
         """A task point as a world point of the first follower's plane (the first leader's without one)."""
         return self.planes[0].to_world(x)
 
-    def follower_tip_world(self, q: np.ndarray, follower: Any = None) -> np.ndarray:
+    def follower_tip_world(self, q: np.ndarray, follower: Member | None = None) -> np.ndarray:
         """Where a follower's task frame is drawn [m] (default the first follower)."""
         member = follower or (self.followers[0] if self.followers else self.team.leaders[0])
         return self._visuals[self._index(member)].task_point_world(q)
@@ -552,15 +564,15 @@ class ContainmentViewer(Viewer):
     def _targets(self, qs: Sequence[np.ndarray], t: float) -> dict[str, np.ndarray]:
         return {f.name: _follower_target(self.team, f, qs, t) for f in self.followers}
 
-    def result_frame(self, result: Any, k: int) -> Frame:
+    def result_frame(self, result: Result, k: int) -> Frame:
         """Logged row k of a `Result` as a frame; each follower's target is its logged reference X_ref[k]."""
         qs = [result.robot(name).q[k] for name in self.names]
         targets = {f.name: np.array(result.robot(f.name).X_ref[k]) for f in self.followers}  # the reference is the target
         return self._make_frame(float(result.t[k]), qs, None, None, {"targets": targets})
 
-    def display(self, q: Any, t: float = 0.0, trace: bool = True, *,  # type: ignore[override]
+    def display(self, q: Any, t: float = 0.0, trace: bool = True, *,
                 transforms: Mapping[str, np.ndarray] | None = None,
-                markers: Mapping[str, Sequence[float]] | None = None) -> None:
+                markers: Mapping[str, ArrayLike] | None = None) -> None:
         """Show every robot at its configuration in q (team order) at time t [s].
 
         Args:
@@ -574,16 +586,16 @@ class ContainmentViewer(Viewer):
         self._show(self._make_frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}), trace)
 
     def record(self, t: float, q: Any, *, transforms: Mapping[str, np.ndarray] | None = None,
-               markers: Mapping[str, Sequence[float]] | None = None) -> None:
+               markers: Mapping[str, ArrayLike] | None = None) -> None:
         """Keep a frame of the team (q in team order) for `save_html`; the targets are computed live."""
         qs = self._configurations(q)
         self._frames.append(self._make_frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}))
 
-    def show_result(self, result: Any, k: int) -> None:
+    def show_result(self, result: Result, k: int) -> None:
         """Show logged row k of a `Result` (the followers' targets from their logged references)."""
         self._show(self.result_frame(result, k))
 
-    def play(self, result: Any, rate: float = 1.0, fps: float = 25.0) -> None:
+    def play(self, result: Result, rate: float = 1.0, fps: float = 25.0) -> None:
         """Replay a `Result` at `rate` times real time, updating the scene at `fps` [1/s]."""
         if rate <= 0:
             return
@@ -595,7 +607,7 @@ class ContainmentViewer(Viewer):
             if delay > 0:
                 time.sleep(delay)
 
-    def record_result(self, result: Any, fps: float = 20.0) -> None:
+    def record_result(self, result: Result, fps: float = 20.0) -> None:
         """Replace the recording by a `Result` sampled at `fps` frames per second [1/s]."""
         stride = max(1, round(1.0 / (fps * _row_period(result))))
         steps = list(range(0, len(result.t), stride))
@@ -603,7 +615,7 @@ class ContainmentViewer(Viewer):
             steps.append(len(result.t) - 1)
         self._frames = [self.result_frame(result, k) for k in steps]
 
-    def write_html(self, result: Any, path: str | Path, fps: float = 20.0) -> int:
+    def write_html(self, result: Result, path: str | Path, fps: float = 20.0) -> int:
         """Write a `Result` as one self-contained HTML animation that plays by itself, looping.
 
         Args:
@@ -618,7 +630,7 @@ class ContainmentViewer(Viewer):
         return self.save_html(path)
 
 
-def _row_period(result: Any) -> float:
+def _row_period(result: Result) -> float:
     """[s] Time between logged rows of a `Result` (dt times its log_every)."""
     return float(result.t[1] - result.t[0]) if len(result.t) > 1 else float(result.dt)
 
@@ -636,7 +648,7 @@ def make_display_callback(viewer: ContainmentViewer, dt: float, fps: float = 25.
     """
     stride = max(1, math.ceil(1.0 / (fps * dt)))
 
-    def on_step(k: int, t: float, result: Any) -> None:
+    def on_step(k: int, t: float, result: Result) -> None:
         if k % stride == 0:
             viewer.show_result(result, k // getattr(result, "log_every", 1))  # step k is logged in this row
 

@@ -14,13 +14,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from ...errors import ConfigurationError
 from . import _kernel
+
+if TYPE_CHECKING:
+    from ...model.task_map import TaskMap
 
 STATUS_DAMPED = _kernel.STATUS_DAMPED
 STATUS_NONFINITE = _kernel.STATUS_NONFINITE
@@ -86,9 +89,15 @@ def verify_live_data(model: pin.Model, data: pin.Data, joints: Sequence[int]) ->
         "data.dJ": _require_live(lambda: data.dJ, "data.dJ"),
     }
     for j in joints:
-        held[f"data.oMi[{j}].rotation"] = _require_live(lambda j=j: data.oMi[j].rotation, f"data.oMi[{j}].rotation")
-        held[f"data.oMi[{j}].translation"] = _require_live(lambda j=j: data.oMi[j].translation,
-                                                           f"data.oMi[{j}].translation")
+
+        def rotation(j: int = j) -> np.ndarray:
+            return data.oMi[j].rotation
+
+        def translation(j: int = j) -> np.ndarray:
+            return data.oMi[j].translation
+
+        held[f"data.oMi[{j}].rotation"] = _require_live(rotation, f"data.oMi[{j}].rotation")
+        held[f"data.oMi[{j}].translation"] = _require_live(translation, f"data.oMi[{j}].translation")
     rng = np.random.default_rng(0)
     snapshots = []
     for _ in range(2):
@@ -129,7 +138,7 @@ def verify_live_aba(model: pin.Model, data: pin.Data) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ the task map
-def task_map_kernel(task: Any, data: pin.Data) -> Any:
+def task_map_kernel(task: TaskMap, data: pin.Data) -> _kernel.TaskMapKernel:
     """The compiled task map of `task` (a `TaskMap`) over `data`."""
     return _kernel.TaskMapKernel(task.kernel_spec(data), int(task.dof))
 
@@ -152,7 +161,7 @@ class LawBinding:
         q, qd, ref: The law's own input buffers (`bind` copies into them).
     """
 
-    def __init__(self, task: Any, data: pin.Data, constants: dict[str, Any],
+    def __init__(self, task: TaskMap, data: pin.Data, constants: dict[str, Any],
                  nonlinearity: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None) -> None:
         n, m = int(task.dof), int(task.dim)
         self.layout = layout(n, m, len(task.frames))
@@ -194,6 +203,6 @@ class LawBinding:
 
 
 # ------------------------------------------------------------------ the team integrator
-def stepper(spec: dict[str, Any]) -> Any:
+def stepper(spec: dict[str, Any]) -> _kernel.Stepper:
     """The compiled team integrator for `spec` (built by `sim/engine.py`)."""
     return _kernel.Stepper(spec)

@@ -1,0 +1,48 @@
+"""Type stub of the compiled kernel `_kernel.c` (checked against it by `python -m mypy.stubtest`).
+
+Every array argument is a float64 buffer; the kernel checks format, contiguity and length and
+raises TypeError, ValueError or KeyError (named) otherwise. See `binding.py` for the specs.
+"""
+
+from typing import Any, final
+
+import numpy as np
+
+STATUS_DAMPED: int
+STATUS_NONFINITE: int
+STATUS_SINGULAR: int
+STATUS_LIMIT: int
+STATUS_CALLBACK: int
+
+def layout(dof: int, task_dim: int, frames: int, /) -> dict[str, Any]:
+    """{"fields": {name: (offset, size)}, "out_size": int, "work_size": int, "logs": (name, ...)}."""
+
+@final
+class TaskMapKernel:
+    """The task map over one Pinocchio data's live buffers (see model/task_map.py)."""
+
+    def __init__(self, spec: dict[str, Any], dof: int, /) -> None: ...
+    def evaluate(self, qd: np.ndarray, X: np.ndarray, J: np.ndarray, Jdot: np.ndarray, /) -> None:
+        """X (m,), J and Jdot (m, n) row-major, from the bound data."""
+
+@final
+class Law:
+    """The control law of one robot over Pinocchio's live buffers (see binding.py)."""
+
+    def __init__(self, spec: dict[str, Any], /) -> None: ...
+    def bind(self, q: object, qd: object, x_ref: object, xd_ref: object, xdd_ref: object, /) -> int:
+        """0, or the 1-based index of the first argument that is not a float64 vector of its size."""
+    def evaluate(self) -> int:
+        """The status bits of the law at the bound inputs."""
+
+@final
+class Stepper:
+    """The fixed-step integrator of a team's closed loop (see binding.py)."""
+
+    def __init__(self, spec: dict[str, Any], /) -> None: ...
+    def stage(self, s: int, t: float, /) -> None: ...
+    def laws(self, block: int, mode: int, /) -> int: ...
+    def cycle(self, block: int, /) -> float: ...
+    def derivative(self, s: int, /) -> None: ...
+    def advance(self) -> int: ...
+    def log(self, row: int, held: object, /) -> None: ...
