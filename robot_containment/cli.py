@@ -1,5 +1,7 @@
 """`robot-containment`: run a scenario, write trajectory.npz, summary.json, figures and a manifest.
 
+For example:
+
     robot-containment run paper-sim
     robot-containment run my-scenario.toml --duration 5 --out runs/try --no-plots
     robot-containment list

@@ -2,7 +2,7 @@
 
 Each carries data besides its text: the robot, the joint, the key or option, and the value
 that was wrong, so that programs can react without parsing messages. Every message names the
-bad input and says how to fix it.
+bad input and says how to fix it. ::
 
     try:
         robot = Robot.load("arm.urdf", "tool0", "xyz")

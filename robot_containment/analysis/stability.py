@@ -1,5 +1,7 @@
 """The stability condition (10) along a run (SPEC section 2, "Stability condition (10)").
 
+The condition::
+
     phi_max < (B_min - Omega_max - Upsilon) / (epsilon varpi_max J_max N_max)
 
 Omega_max and J_max are sampled over the joint limits and the run's configurations; Upsilon is

@@ -2,7 +2,7 @@
 
 Along exact solutions V(t) - V(0) + integral of the dissipation (15) is 0 (less the jumps at
 limit-guard switches, which are logged), with or without saturation. The integrators make it
-O(dt^order) instead, so its size relative to V(0) says whether a run is numerically right:
+O(dt^order) instead, so its size relative to V(0) says whether a run is numerically right::
 
     relative residual = max_t |balance(t)| / max(V(0), V_FLOOR)
 

@@ -1,5 +1,7 @@
 """The bounded-input task-space controller of eq. (6)-(8) for one robot (SPEC section 2).
 
+Example::
+
     robot = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=[...])
     controller = Controller(robot)                      # gains sized for a 1 ms loop, limits kept
     step = controller.compute(q, qd, x_ref, xd_ref, xdd_ref)

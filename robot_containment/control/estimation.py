@@ -4,11 +4,11 @@ the leaders' accelerations, which hardware does not measure).
 
 Both use the same filter, a backward difference followed by a first-order low-pass at the cutoff
 f_c, discretised exactly for the sample period T (the lag T_c y' = u - y, T_c = 1 / (2 pi f_c),
-over one period with the difference u_k held):
+over one period with the difference u_k held)::
 
     u_k = (x_k - x_{k-1}) / T,    y_k = a y_{k-1} + (1 - a) u_k,    a = exp(-2 pi f_c T)
 
-so that, for a fixed period, the transfer function from x to the estimate y is
+so that, for a fixed period, the transfer function from x to the estimate y is ::
 
     H(z) = (1 - a) / T * (1 - z^-1) / (1 - a z^-1).
 
@@ -16,7 +16,7 @@ On a sinusoid x = sin(w t) sampled at t_k = k T, the estimate settles (transient
 |H(e^{jwT})| sin(w t_k + arg H(e^{jwT})), against the true derivative w cos(w t_k) =
 Im(j w e^{jw t_k}): the design error is H(e^{jwT}) - j w. For w T << 1 and w << 2 pi f_c,
 H ~ j w exp(-j w (T / 2 + T_c)): a delay of half a period plus the filter's time constant.
-Without a cutoff (`cutoff_hz=None`) a = 0 and the estimate is the plain backward difference.
+Without a cutoff (`cutoff_hz=None`) a = 0 and the estimate is the plain backward difference. ::
 
     estimator = VelocityEstimator(dof=7, period=1e-3, cutoff_hz=50.0)
     estimator.reset(q0)                        # first sample; qd estimate 0 (or give qd0)

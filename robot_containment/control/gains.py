@@ -1,7 +1,7 @@
 """The gains Phi, Lambda, Sigma of eq. (8), defaults that transfer between arms, and a
 discrete-time check.
 
-Why absolute gains do not transfer. Along the closed loop (unsaturated, P(e) ~ e),
+Why absolute gains do not transfer. Along the closed loop (unsaturated, P(e) ~ e), ::
 
     M phi_dot = -(Sigma + C + J^T Lambda J) phi + J^T (Lambda - Phi) e,    e_dot = -e + J phi,
 
@@ -11,7 +11,7 @@ controller evaluated every T seconds with the torque held in between maps phi_k 
 oscillates for 1 < T lambda_max < 2 and diverges beyond 2. A light wrist (UR10's wrist 3 has
 M_66 = 5.3e-4 kg m^2) with Sigma = 5 gives T lambda = 9.4 at T = 1 ms: the joint spins away.
 
-The defaults scale with the arm (`Gains.for_robot`), at a reference configuration q_r:
+The defaults scale with the arm (`Gains.for_robot`), at a reference configuration q_r::
 
     Sigma  = omega diag(M(q_r))            [N m s/rad]
     Lambda = Phi = omega diag(Lambda_x)    Lambda_x = (J M^-1 J^T)^-1 (task-space inertia) [kg]

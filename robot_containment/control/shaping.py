@@ -3,7 +3,7 @@
 Real torque interfaces ask for a smooth command: libfranka's rate limiter caps dtau/dt at
 1000 N m/s per joint and its default low-pass cutoff is 100 Hz. A `CommandShaper` sits in the
 controller's output path after (8): it saturates the command, shapes it per joint, and always
-keeps |tau_out_i| <= B_i.
+keeps |tau_out_i| <= B_i::
 
     shaper = ShapingChain([TorqueRateLimiter(B, max_rate=1000.0), LowPassFilter(B, cutoff_hz=100.0)])
     shaper.reset(tau_now)                      # the torque the robot applies right now [N m]
@@ -47,8 +47,10 @@ The paper's closed loop (9) becomes M phidot + C phi = Theta + u. Two storage fu
    S(Delta_i - sigma_i phi_i) (a rate-limited or lagging torque can push along phi_i), so W_u can
    decrease and V_u is no longer known to be bounded below: the Lyapunov argument is lost.
 2. With the paper's integrand w_S = -phi^T (S(tau_cmd) - Delta), which is >= 0 by (A.3) under
-   (10), V_S keeps its meaning and is positive definite, and along the shaped loop
+   (10), V_S keeps its meaning and is positive definite, and along the shaped loop ::
+
        dV_S/dt = -(e^T dP/de Phi P + edot^T Lambda edot) + phi^T d.
+
    So the shaper acts as an input d into a passive loop: phi^T d is the power it injects
    (`injected_power`), and V_S(t) = V_S(0) - int_0^t dissipation + int_0^t phi^T d.
 

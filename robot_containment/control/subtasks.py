@@ -1,6 +1,7 @@
 """Null-space sub-tasks (Section VI): Psi = -k grad f(q, t), and its exact time derivative.
 
 Every sub-task is a differentiable cost f(q, t) and exposes, with a uniform interface:
+
 - `cost(q, t)`, `gradient(q, t)` (of f), `hessian(q, t)` (the gradient's Jacobian in q);
 - `gradient_rate(q, qd, t)` = d/dt grad f along the motion = H qd + d/dt|q grad f (what the exact
   zetadot needs; the default uses the Hessian, sub-tasks may give a cheaper exact formula);
@@ -317,10 +318,12 @@ OrientationTarget = np.ndarray | Callable[[float], tuple[np.ndarray, np.ndarray]
 class OrientationCost(SubTask):
     """Hold a frame's orientation in the null space: f = 1/2 |r|^2, r = log3(R_d(t)^T R(q)).
 
-    With omega = Jw qd the frame's angular velocity (world) and omega_d the target's:
+    With omega = Jw qd the frame's angular velocity (world) and omega_d the target's::
+
         d r / dt  = Jlog3(r) R^T (omega - omega_d)     (Jlog3 = pinocchio.Jlog3, the inverse right Jacobian)
         grad f    = Jw^T R r                            (Jlog3(r)^T r = r)
         d/dt grad = Jw_dot^T R r + Jw^T ([omega]x R r + R d r/dt)
+
     all exact. The Hessian is d/dt grad with omega_d = 0 along each unit velocity e_i (Jw_dot from
     Pinocchio's Jacobian time variation), so it is exact as well.
 

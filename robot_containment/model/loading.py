@@ -11,7 +11,7 @@ their URDF file, their mesh folder, their floating base (a `root_joint` free fly
 loader adds it) and their rotor parameters (armature from the SRDF, as the loader reads them)
 are taken from the loader *class*, which is not instantiated (instantiating builds the full
 model, visual and collision geometry and the collision pairs). Loaders that do more (an SDF
-file, a custom `__init__`) are instantiated and their model is validated.
+file, a custom `__init__`) are instantiated and their model is validated. ::
 
     loaded = load_model("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
     loaded.model, loaded.visual_model, loaded.name

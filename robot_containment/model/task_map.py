@@ -3,7 +3,7 @@
 The task of a robot is a selection of world coordinates (`axes`, e.g. "xz") of the positions
 of one or more operational frames. Row `k * len(axes) + a` of X is world axis `axes[a]` of frame
 `k`. J is the matching rows of the frames' linear Jacobians expressed in LOCAL_WORLD_ALIGNED,
-Jdot the rows of their time variation:
+Jdot the rows of their time variation::
 
     p        = R_parent p_local + t_parent
     J_lin    = Jv - [p]x Jw                        (over the frame's supporting joints)

@@ -23,7 +23,7 @@ only the syntax of their numbers is checked (TIAGo's antennas, fixed to its base
 inertia that violates the triangle inequality; that must not stop its arm from loading).
 Point-mass links (mass > 0, zero inertia, e.g. force-torque sensor frames of TALOS, TIAGo and
 Baxter) are physically valid limits, so a link's inertia must be positive *semi*-definite;
-whether the resulting M is positive definite is then checked on the built model.
+whether the resulting M is positive definite is then checked on the built model. ::
 
     document = UrdfDocument.parse(xml_text, "arm.urdf")
     selection = select_joints(document.movable_joint_names, joints=None, locked_joints=["finger"], source="arm.urdf")

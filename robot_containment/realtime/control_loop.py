@@ -1,5 +1,7 @@
 """A fixed-rate loop for user code: read the state, compute the torques, send them (issue 14).
 
+Example::
+
     loop = ControlLoop(controller, read_state, send_torque, rate_hz=1000.0, reference=circle)
     log = loop.run(duration=5.0)
     print(log.summary())

@@ -1,6 +1,7 @@
 """The team's closed loop as one compiled integrator with Pinocchio called from a tight loop.
 
 Per evaluation (an RK4 stage, or one call of `Team.commands`):
+
 1. the compiled stepper forms the stage state and the analytic references;
 2. Python calls crba, computeGeneralizedGravity and computeCoriolisMatrix for every robot on
    views of the stage state (each algorithm once per robot);
@@ -9,6 +10,7 @@ Per evaluation (an RK4 stage, or one call of `Team.commands`):
    `aba` for the block's plants; a cyclic block repeats laws + aba under the stepper's Newton
    update until the neighbours' accelerations agree to `CYCLE_TOLERANCE`;
 4. the stepper stores the stage derivative.
+
 Python-evaluated pieces (user references, time-varying weights, non-quadratic sub-tasks) run as
 hooks between 1 and 3. Logging and the RK4 combination are the stepper's.
 """

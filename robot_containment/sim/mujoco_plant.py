@@ -1,6 +1,6 @@
 """MuJoCo as a plant: the same URDF as the robot, simulated by MuJoCo (issue 14).
 
-The controllers keep their Pinocchio models; the plant is MuJoCo's model of the same arm:
+The controllers keep their Pinocchio models; the plant is MuJoCo's model of the same arm::
 
     robot = paper_robot("exp_follower")
     plant = MujocoPlant(shipped_urdf_dir() / "exp_follower.urdf", robot=robot, timestep=1e-3)
@@ -10,6 +10,7 @@ The controllers keep their Pinocchio models; the plant is MuJoCo's model of the 
         plant.step(n)                          # torque held over the n steps (sample-and-hold)
 
 Building the MuJoCo model (before MuJoCo compiles it, by rewriting the URDF text):
+
 - visual and collision geometry is removed: the plant models the rigid-body dynamics and the
   joint limits, not contacts (meshes need not resolve; no self-collision);
 - joints that are not joints of our model (locked with `locked_joints=` / `joints=` when the
@@ -22,6 +23,7 @@ Building the MuJoCo model (before MuJoCo compiles it, by rewriting the URDF text
   do not move, and MuJoCo rejects inertias that are not physically valid, which some URDFs ship;
 - the base placement (pin.SE3, 4x4 or {xyz, rpy}, default the robot's) places the URDF's root
   link in the world; gravity is MuJoCo's default (0, 0, -9.81) m/s^2, Pinocchio's too.
+
 MuJoCo's joint limits (from the URDF's `<limit lower upper>`) stay active: they act through
 MuJoCo's soft constraints (solref, solimp), so a joint pushed past its limit stops there within
 that softness. Vectors (q, qd, tau) are in the joint order of our Pinocchio model, mapped by

@@ -2,7 +2,7 @@
 
 A results folder `DIR` holds the files a run writes (`trajectory.npz`, `summary.json`,
 `figures/*.png`) and `manifest.json`: the package, its version, the scenario and every file
-with its size and SHA-256. The manifest is how a later run knows that `DIR` is ours:
+with its size and SHA-256. The manifest is how a later run knows that `DIR` is ours::
 
     folder = prepare_results_folder("runs/paper-sim")      # OutputError before any simulation
     outcome = folder.write([write_npz, write_summary], {"scenario": "paper-sim"})

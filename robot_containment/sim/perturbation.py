@@ -2,6 +2,7 @@
 lengths, and joint offsets, applied to a copy of a Pinocchio model.
 
 Per moving link j (the body of joint j, in the order of q):
+
 - mass_scale s_m: the link's mass and rotational inertia scale by s_m (uniform density);
 - inertia_scale s_I: the rotational inertia about the centre of mass scales by s_I in addition;
 - length_scale s_l: the link's geometry scales by s_l: the placements of the joints and frames

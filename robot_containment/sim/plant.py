@@ -3,7 +3,7 @@
 A plant turns applied joint torques into motion. `PinocchioPlant` integrates eq. (1),
 M qdd + C qd + G = tau + tau_friction, with Pinocchio's ABA; its model may differ from the
 controller's (model mismatch, Remark 1: see `perturbed`). Friction is viscous plus a smooth
-Coulomb term,
+Coulomb term::
 
     tau_friction = -b qd - c tanh(qd / v_c),    v_c = COULOMB_VELOCITY,
 

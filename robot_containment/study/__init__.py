@@ -1,5 +1,7 @@
 """Studies: gain grids and random plant draws of a scenario, run point by point on Dask (or serially).
 
+Example::
+
     from robot_containment.study import load_study, run_study
     report = run_study("paper-sim-robustness", out="studies/robustness", workers=2)
 

@@ -1,5 +1,7 @@
 """`robot-containment study FILE`: run a study on Dask (or serially) and write its table and figures.
 
+For example:
+
     robot-containment study paper-sim-robustness                  # LocalCluster, one worker per core
     robot-containment study my-study.toml --workers 0 --out studies/try   # serially, in this process
     robot-containment study my-study.toml --scheduler tcp://10.0.0.5:8786 --csv

@@ -1,6 +1,8 @@
 """Run a study: check it, skip the stored points, run the others (serially or on Dask), store each as it
 arrives, then write the table and the figures.
 
+Example::
+
     from robot_containment.study.runner import run_study
     report = run_study("paper-sim-robustness", out="studies/robustness", workers=2)
     report.table  # pandas DataFrame, one row per point

@@ -1,7 +1,7 @@
 """Study files (TOML): a scenario, common overrides, a grid and random draws, the metrics to keep.
 
 A study file names a scenario (a shipped name such as ``paper-sim`` or a path, relative to the
-study file) and says which scenario keys vary from point to point:
+study file) and says which scenario keys vary from point to point::
 
     name = "follower-gains"
     scenario = "paper-sim"

@@ -1,6 +1,6 @@
 """A study's output folder: one file per finished point, written atomically as it arrives.
 
-Layout (every file here is written by the package; nothing else is ever touched):
+Layout (every file here is written by the package; nothing else is ever touched)::
 
     <out>/study.json            the marker: format, package version, study file text, files written
     <out>/points/<key>.json     one finished point (parameters, seed, metrics, status, error)

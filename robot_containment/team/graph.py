@@ -1,7 +1,7 @@
 """Leaders and followers on a directed graph (SPEC section 2; docs: graph containment).
 
 Leaders L_1..L_n track their own desired paths X_dz(t). Follower i has weights a_ij(t) >= 0
-over its neighbours j (leaders and other followers) with sum_j a_ij = 1, and tracks
+over its neighbours j (leaders and other followers) with sum_j a_ij = 1, and tracks ::
 
     X_ref,i   = sum_j a_ij X_j
     Xd_ref,i  = sum_j (ad_ij X_j + a_ij Xd_j)

@@ -1,15 +1,19 @@
 """Figures of a run: the analogues of the paper's Fig. 1a/1b and Fig. 2a/2b/2c, and V(t).
 
-Planar tasks (task dimension 2) give the four figures of the paper's kind:
+Planar tasks (task dimension 2) give the four figures of the paper's kind::
+
     task_space.png        desired and actual paths, the leaders' hull at a few instants (Fig. 1a/2a)
     errors.png            error components and |e| of every robot                     (Fig. 1b/2b)
     follower_torques.png  each follower's commanded and applied torques, the bounds   (Fig. 2c)
     storage_function.png  V(t) of (11) and the balance residual of (15)
+
 Spatial tasks (task dimension 3) replace task_space.png by three projections (x-y, x-z, y-z)
-and a 3-D view, and add
+and a 3-D view, and add::
+
     hull_snapshots.png    at a few instants, per projection: the outline of the leaders' hull
                           (the 2-D convex hull of the projected leader points) and the followers
     hull_distance.png     each follower's distance to the leaders' hull over time (`hull_distance`)
+
 Any number of followers: `[r for r in result.robots if r.role == "follower"]`.
 
 Figures are `matplotlib.figure.Figure` objects (no pyplot state, no backend switch: they

@@ -1,5 +1,7 @@
 """Meshcat viewers: `Viewer` for any robots from your own loop, `ContainmentViewer` for a team.
 
+Example::
+
     viewer = Viewer(robot)                     # starts a loopback-only meshcat server
     print(viewer.url)                          # open it in a browser to watch live
     for k in range(steps):                     # your loop
@@ -101,7 +103,7 @@ class Viewer:
             roles: "leader" or "follower" per robot: the team palette (ignored if colors given).
                 Without colors and roles every robot keeps its own materials.
             offsets: [m] A display translation per robot (e.g. to put arms side by side).
-            overlays: `Overlay`s drawn with the robots.
+            overlays: `Overlay` objects drawn with the robots.
             camera_direction: From the robots towards the eye (world frame, z up); None: along
                 the normal of the robots' task plane when they share one (x-z, x-y, y-z),
                 else from the front right and above.
