@@ -7,13 +7,19 @@ robot's key in front.
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..control.controller import Controller, JointLimitGuard, SingularityPolicy, default_subtask
+from ..control.controller import (
+    Controller,
+    JointLimitGuard,
+    SingularityPolicy,
+    default_subtask,
+)
 from ..control.nonlinearity import Atan
 from ..control.references import Constant, Harmonic, MinimumJerk, Reference
 from ..control.subtasks import (
@@ -26,44 +32,136 @@ from ..control.subtasks import (
     SubTask,
     SubTaskSum,
 )
-from ..errors import RobotContainmentError, ScenarioError
+from ..errors import RobotContainmentError, ScenarioError, TaskFrameError
 from ..model.loading import shipped_urdf_dir
 from ..model.robot import Robot
 from ..sim.perturbation import perturbed_model
 from ..sim.plant import PinocchioPlant
 from ..team.graph import Follower, Leader, Team
 from ..team.weights import BlendedWeights, ConstantWeights, Weights
-from .schema import Context, RobotSpec, ScenarioSpec
+from .schema import (
+    FOLLOWER_KEYS,
+    LEADER_KEYS,
+    REFERENCE_KEYS,
+    REFERENCE_NEEDS,
+    Context,
+    RobotSpec,
+    ScenarioSpec,
+    join,
+    show,
+)
 
 AXES = {"x": 0, "y": 1, "z": 2}
 
 
 def build_team(spec: ScenarioSpec, path: Path) -> Team:
-    """The `Team` of a checked scenario."""
+    """The `Team` of a checked scenario.
+
+    Args:
+        spec: The checked scenario (`parse_spec`).
+        path: The file, for messages and relative URDF paths.
+
+    Returns:
+        The team, leaders first.
+
+    Raises:
+        ScenarioError: A value that only the models can check is wrong, or a model, a controller or
+            the team refuses a value; the message names the file and the key.
+    """
     ctx = Context(path)
     period = spec.control_period if spec.control_period is not None else spec.dt
     leaders, followers = [], []
     names = [r.name for r in spec.robots]
+    built: list[tuple[RobotSpec, Any]] = []
     for robot_spec in spec.robots:
         member = _build_member(ctx, robot_spec, path, period, names, len([r for r in spec.robots if r.role == "leader"]))
         (leaders if robot_spec.role == "leader" else followers).append(member)
+        built.append((robot_spec, member))
+    _check_task_dimensions(ctx, built, bool(followers))
     try:
         return Team(leaders, followers, leader_acceleration=spec.leader_acceleration,
                     acceleration_cutoff=spec.acceleration_cutoff, control_period=spec.control_period)
     except RobotContainmentError as exc:
-        key = "followers" if followers else "leaders"
-        if exc.robot is not None:
-            key = next((r.key for r in spec.robots if r.name == exc.robot), key)
-        raise ctx.error(key, str(exc), exc.value) from exc
+        robot_spec = next((r for r in spec.robots if r.name == exc.robot), None)
+        if robot_spec is None:
+            key = next((r.key for r in spec.robots if r.role == "follower"), "leaders")
+            raise ctx.error(key, str(exc), exc.value) from exc
+        key = exc.key
+        if key == "neighbours" and "neighbours" not in robot_spec.raw:
+            key = "weights"  # [follower] with weights over the leaders
+        raise _located(ctx, robot_spec, exc, robot_spec.where(key) if key in ROBOT_KEYS else robot_spec.key) from exc
+
+
+ROBOT_KEYS = LEADER_KEYS | FOLLOWER_KEYS
+
+
+def _located(ctx: Context, spec: RobotSpec, exc: RobotContainmentError, key: str) -> ScenarioError:
+    """`exc` (an error of the model, controller or team) as a `ScenarioError` at `key`."""
+    error = ctx.error(key, str(exc), exc.value)
+    error.robot, error.joint = exc.robot or spec.name, exc.joint
+    return error
+
+
+def _check_task_dimensions(ctx: Context, built: list[tuple[RobotSpec, Any]], containment: bool) -> None:
+    """Containment needs one task dimension for every robot (the followers' targets are sums of task points)."""
+    if not containment:
+        return
+    first_spec, first = built[0]
+    for spec, member in built[1:]:
+        if member.robot.task_dim != first.robot.task_dim:
+            raise ctx.error(spec.where("task_axes"), (
+                f"robot '{spec.name}' has a {member.robot.task_dim}-D task ('{member.robot.task_axes}'), "
+                f"{first_spec.key} ('{first_spec.name}') a {first.robot.task_dim}-D one ('{first.robot.task_axes}'); "
+                "containment needs the same number of task axes for every robot"), member.robot.task_axes)
+
+
+def _is_file(path: Path) -> bool:
+    """`path.is_file()`, False for names the system refuses (too long, embedded NUL)."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
 
 
 def resolve_urdf(ctx: Context, value: str, key: str, path: Path) -> Path:
     """A URDF path: as given, next to the scenario, or in the shipped urdf/ folder."""
     for candidate in (Path(value), path.parent / value, shipped_urdf_dir() / value):
-        if candidate.is_file():
+        if _is_file(candidate):
             return candidate
-    raise ctx.error(key, f"URDF '{value}' not found (looked in the working folder, next to the scenario and in the "
+    raise ctx.error(key, f"URDF {show(value)} not found (looked in the working folder, next to the scenario and in the "
                          "shipped urdf/); fix the path", value)
+
+
+def _package_dirs(ctx: Context, spec: RobotSpec, path: Path) -> list[str]:
+    """The robot's package_dirs as existing folders: as given, or next to the scenario."""
+    folders = []
+    for i, folder in enumerate(spec.raw.get("package_dirs", [])):
+        for candidate in (Path(folder), path.parent / folder):
+            try:
+                if candidate.is_dir():
+                    folders.append(str(candidate))
+                    break
+            except (OSError, ValueError):
+                continue
+        else:
+            raise ctx.error(f"{spec.key}.package_dirs[{i}]", f"folder {show(folder)} not found (looked in the working "
+                                                             "folder and next to the scenario); fix the path", folder)
+    return folders
+
+
+def _model_error_key(spec: RobotSpec, exc: RobotContainmentError, source: str) -> str:
+    """The scenario key a model-loading error is about: the option it names, else the model's source."""
+    raw = spec.raw
+    if exc.key in ("joints", "locked_joints", "package_dirs", "name") and exc.key in raw:
+        return spec.where(exc.key)
+    if exc.key == "locked_configuration" and "locked_configuration" in raw:
+        table = raw["locked_configuration"]
+        joint = exc.joint if exc.joint in table else exc.value if isinstance(exc.value, str) and exc.value in table else None
+        return join(spec.where("locked_configuration"), joint) if joint else spec.where("locked_configuration")
+    if isinstance(exc, TaskFrameError):
+        frames = raw["task_frame"] if isinstance(raw["task_frame"], list) else [raw["task_frame"]]
+        return spec.where("task_frame") if exc.value in frames else spec.where("task_axes")
+    return spec.where(source)
 
 
 def _build_robot(ctx: Context, spec: RobotSpec, path: Path) -> Robot:
@@ -73,11 +171,13 @@ def _build_robot(ctx: Context, spec: RobotSpec, path: Path) -> Robot:
         table = raw["base_placement"]
         placement = {"xyz": table.get("xyz", [0.0, 0.0, 0.0]),
                      "rpy": [ctx.angle(v, f"{key}.base_placement.rpy[{i}]") for i, v in enumerate(table.get("rpy", [0, 0, 0]))]}
-    locked_configuration = {j: ctx.angle(v, f"{key}.locked_configuration.{j}")
+    locked_configuration = {j: ctx.angle(v, join(f"{key}.locked_configuration", j))
                             for j, v in raw.get("locked_configuration", {}).items()}
-    options: dict[str, Any] = dict(name=raw["name"], base_placement=placement, joints=raw.get("joints"),
-                                   locked_joints=raw.get("locked_joints", ()), locked_configuration=locked_configuration,
-                                   package_dirs=raw.get("package_dirs", ()))
+    options: dict[str, Any] = {"name": raw["name"], "base_placement": placement, "joints": raw.get("joints"),
+                               "locked_joints": raw.get("locked_joints", ()),
+                               "locked_configuration": locked_configuration,
+                               "package_dirs": _package_dirs(ctx, spec, path)}
+    source = "urdf" if "urdf" in raw else "example_robot_data"
     try:
         if "urdf" in raw:
             return Robot.from_urdf(resolve_urdf(ctx, raw["urdf"], f"{key}.urdf", path), raw["task_frame"],
@@ -86,7 +186,34 @@ def _build_robot(ctx: Context, spec: RobotSpec, path: Path) -> Robot:
     except ScenarioError:
         raise
     except RobotContainmentError as exc:
-        raise ctx.error(key, str(exc), exc.value) from exc
+        raise _located(ctx, spec, exc, _model_error_key(spec, exc, source)) from exc
+
+
+def _check_sizes(ctx: Context, spec: RobotSpec, robot: Robot) -> None:
+    """Per-joint and per-task-axis lists of the robot table have the robot's sizes."""
+    raw = spec.raw
+    n, m = robot.dof, robot.task_dim
+    per_axis = f"the {m} task axes ('{robot.task_axes}')"
+    per_joint = f"the {n} joints {robot.joint_names}"
+    checks: list[tuple[str, Any, int, str]] = [
+        (spec.where(g), raw.get(g), m, per_axis) for g in ("phi", "lam")]
+    checks += [(spec.where(g), raw.get(g), n, per_joint) for g in ("sigma", "torque_limit")]
+    for table in ("plant", "shaping"):
+        for k, v in raw.get(table, {}).items():
+            checks.append((f"{spec.where(table)}.{k}", v, n, per_joint))
+    for key, value, size, what in checks:
+        if isinstance(value, list) and len(value) != size:
+            raise ctx.error(key, f"{len(value)} entries for {what} of robot '{spec.name}'; give a scalar or {size} "
+                                 "entries", value)
+
+
+def _check_start(ctx: Context, spec: RobotSpec, robot: Robot, q0: list[float]) -> None:
+    """q0 inside the URDF's joint limits (the team's tolerance, 1e-9)."""
+    for j, (value, low, high) in enumerate(zip(q0, robot.lower_limits, robot.upper_limits)):
+        if not low - 1e-9 <= value <= high + 1e-9:
+            raise ctx.error(f"{spec.key}.q0[{j}]", (
+                f"{value:.6g} rad is outside the limits [{low:.6g}, {high:.6g}] of joint '{robot.joint_names[j]}' "
+                f"(robot '{spec.name}', from its URDF); start inside the limits"), value)
 
 
 def _build_member(ctx: Context, spec: RobotSpec, path: Path, period: float, names: list[str], leaders: int) -> Any:
@@ -94,9 +221,11 @@ def _build_member(ctx: Context, spec: RobotSpec, path: Path, period: float, name
     robot = _build_robot(ctx, spec, path)
     q0 = ctx.vector(raw["q0"], f"{key}.q0", robot.dof, angles=True)
     qd0 = ctx.vector(raw["qd0"], f"{key}.qd0", robot.dof) if "qd0" in raw else None
+    _check_start(ctx, spec, robot, q0)
+    _check_sizes(ctx, spec, robot)
     try:
-        controller = _build_controller(ctx, raw, key, robot, period, np.array(q0))
-        plant = _build_plant(ctx, raw, key, robot)
+        controller = _build_controller(ctx, spec, robot, period, np.array(q0))
+        plant = _build_plant(ctx, raw, spec, robot)
         if spec.role == "leader":
             reference = _reference(ctx, raw["reference"], f"{key}.reference", robot, np.array(q0))
             return Leader(raw["name"], controller, np.array(q0), qd0 if qd0 is None else np.array(qd0), plant,
@@ -107,33 +236,22 @@ def _build_member(ctx: Context, spec: RobotSpec, path: Path, period: float, name
     except ScenarioError:
         raise
     except RobotContainmentError as exc:
-        raise ctx.error(key, str(exc), exc.value) from exc
+        raise _located(ctx, spec, exc, spec.where(exc.key) if exc.key in ROBOT_KEYS else key) from exc
 
 
-def _build_controller(ctx: Context, raw: dict[str, Any], key: str, robot: Robot, period: float,
-                      q0: np.ndarray) -> Controller:
+def _build_controller(ctx: Context, spec: RobotSpec, robot: Robot, period: float, q0: np.ndarray) -> Controller:
+    raw = spec.raw
     nonlinearity = Atan(1.0)
     if "nonlinearity" in raw:
-        table = dict(ctx.table(raw["nonlinearity"], f"{key}.nonlinearity"))
-        if table.pop("type", "atan") != "atan":
-            raise ctx.error(f"{key}.nonlinearity.type", "only 'atan' can be given in a file; use CustomNonlinearity "
-                                                        "from Python")
-        ctx.check_keys(table, {"b"}, f"{key}.nonlinearity")
-        b = ctx.number(table.get("b", 1.0), f"{key}.nonlinearity.b")
-        if not 0.0 < b <= 1.0:
-            raise ctx.error(f"{key}.nonlinearity.b", f"b = {b} is outside (0, 1] (Section IV)", b)
-        nonlinearity = Atan(b)
+        nonlinearity = Atan(float(raw["nonlinearity"].get("b", 1.0)))
     singularity = None
     if "singularity" in raw:
-        table = ctx.table(raw["singularity"], f"{key}.singularity")
-        ctx.check_keys(table, {"threshold", "max_damping"}, f"{key}.singularity")
-        singularity = SingularityPolicy(**{k: ctx.number(v, f"{key}.singularity.{k}", non_negative=True)
-                                           for k, v in table.items()})
+        singularity = SingularityPolicy(**{k: float(v) for k, v in raw["singularity"].items()})
     guard: Any = raw.get("limit_guard")
     if isinstance(guard, dict):
         guard = JointLimitGuard(**{k: float(v) for k, v in guard.items()})
     gains = {g: raw[g] for g in ("phi", "lam", "sigma") if g in raw}
-    subtask = _subtask(ctx, raw["subtask"], f"{key}.subtask", robot, q0) if "subtask" in raw else None
+    subtask = _subtask(ctx, raw["subtask"], spec.where("subtask"), robot, q0) if "subtask" in raw else None
     controller = Controller(robot, **gains, torque_limit=raw.get("torque_limit"), nonlinearity=nonlinearity,
                             subtask=subtask, singularity=singularity, limit_guard=guard, control_period=period,
                             q_reference=q0)
@@ -154,13 +272,13 @@ def _shaping(table: dict[str, Any], controller: Controller) -> Any:
     return shapers[0] if len(shapers) == 1 else ShapingChain(shapers)
 
 
-def _build_plant(ctx: Context, raw: dict[str, Any], key: str, robot: Robot) -> PinocchioPlant | None:
+def _build_plant(ctx: Context, raw: dict[str, Any], spec: RobotSpec, robot: Robot) -> PinocchioPlant | None:
     if "plant" not in raw:
         return None
     table = raw["plant"]
     model = perturbed_model(robot.model, mass_scale=table.get("mass_scale"), inertia_scale=table.get("inertia_scale"),
                             length_scale=table.get("length_scale"),
-                            joint_offset=_angles(ctx, table.get("joint_offset"), f"{key}.plant.joint_offset"))
+                            joint_offset=_angles(ctx, table.get("joint_offset"), f"{spec.where('plant')}.joint_offset"))
     return PinocchioPlant(model, name=robot.name, viscous_friction=table.get("viscous_friction", 0.0),
                           coulomb_friction=table.get("coulomb_friction", 0.0))
 
@@ -225,11 +343,12 @@ def _subtask(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -
         "manipulability": lambda: ManipulabilityCost(robot, gain),
         "orientation": orientation,
     }
-    if kind not in builders:
-        raise ctx.error(f"{key}.type", f"{kind!r} is unknown; use one of {sorted(builders)}", kind)
+    if not isinstance(kind, str) or kind not in builders:
+        raise ctx.error(f"{key}.type", f"{show(kind)} is unknown; use one of {sorted(builders)}", kind)
     task = builders[kind]()
     if options:
-        raise ctx.error(f"{key}.{sorted(options)[0]}", f"unknown option for sub-task '{kind}'", sorted(options)[0])
+        first = min(options, key=str)
+        raise ctx.error(join(key, first), f"unknown option for sub-task '{kind}'", first)
     return task
 
 
@@ -237,35 +356,41 @@ def _point(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -> 
     """A task point: a list of task_dim numbers, or "start" (the task point at q0)."""
     if value == "start":
         return robot.task_position(q0)
+    if isinstance(value, list) and len(value) != robot.task_dim:
+        raise ctx.error(key, f"{len(value)} entries for the {robot.task_dim} task axes ('{robot.task_axes}') of robot "
+                             f"'{robot.name}'; give {robot.task_dim} coordinates [m] or \"start\"", value)
     return np.array(ctx.vector(value, key, robot.task_dim))
 
 
 def _per_axis(ctx: Context, value: Any, key: str, size: int, angles: bool = False) -> np.ndarray:
     if isinstance(value, list):
+        if len(value) != size:
+            raise ctx.error(key, f"{len(value)} entries for {size} task axes; give a scalar or {size} entries", value)
         return np.array(ctx.vector(value, key, size, angles=angles))
     return np.full(size, ctx.angle(value, key) if angles else ctx.number(value, key))
 
 
 def _reference(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -> Reference:
+    reference = _reference_of(ctx, value, key, robot, q0)
+    with np.errstate(all="ignore"):
+        samples = [reference.sample(t) for t in (0.0, 1.0)]
+    if not all(np.all(np.isfinite(v)) for sample in samples for v in sample):
+        raise ctx.error(key, "the path's position, velocity or acceleration is not finite (too large an amplitude or "
+                             "rate); give values of the arm's size [m] and rates [rad/s] it can follow", value)
+    return reference
+
+
+def _reference_of(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -> Reference:
     table = dict(ctx.table(value, key))
     kind = table.pop("type", None)
-    allowed = {
-        "constant": {"point"},
-        "ellipse": {"center", "semi_axes", "rate"},
-        "harmonic": {"offset", "amplitude", "rate", "phase"},
-        "circle": {"center", "radius", "rate", "phase", "plane"},
-        "minimum_jerk": {"waypoints", "times"},
-    }
-    need = {"constant": {"point"}, "ellipse": {"center", "semi_axes"}, "harmonic": {"offset", "amplitude"},
-            "circle": {"center", "radius"}, "minimum_jerk": {"waypoints", "times"}}
-    if kind not in allowed:
-        raise ctx.error(f"{key}.type", f"{kind!r} is unknown; use one of {sorted(allowed)}", kind)
-    ctx.check_keys(table, allowed[kind], key)
-    missing = sorted(need[kind] - set(table))
+    if not isinstance(kind, str) or kind not in REFERENCE_KEYS:
+        raise ctx.error(f"{key}.type", f"{show(kind)} is unknown; use one of {sorted(REFERENCE_KEYS)}", kind)
+    ctx.check_keys(table, REFERENCE_KEYS[kind], key)
+    missing = sorted(REFERENCE_NEEDS[kind] - set(table))
     if missing:
         raise ctx.error(f"{key}.{missing[0]}", f"missing for a '{kind}' reference")
     m = robot.task_dim
-    rate = ctx.number(table.get("rate", 1.0), f"{key}.rate")
+    rate = 1.0 if kind == "harmonic" else ctx.number(table.get("rate", 1.0), f"{key}.rate")
     if kind == "constant":
         return Constant(_point(ctx, table["point"], f"{key}.point", robot, q0))
     if kind == "ellipse":
@@ -282,15 +407,16 @@ def _reference(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray)
                         _per_axis(ctx, table.get("phase", 0.0), f"{key}.phase", m, angles=True))
     if kind == "circle":
         center = _point(ctx, table["center"], f"{key}.center", robot, q0)
+        if m < 2:
+            raise ctx.error(key, f"a circle needs a task of at least two axes, robot '{robot.name}' has "
+                                 f"'{robot.task_axes}'; use a 'harmonic'", m)
         radius = ctx.number(table["radius"], f"{key}.radius", positive=True)
         phase = ctx.angle(table.get("phase", 0.0), f"{key}.phase")
         plane = table.get("plane", robot.task_axes[:2])
         if (not isinstance(plane, str) or len(plane) != 2 or len(set(plane)) != 2
                 or any(a not in robot.task_axes for a in plane)):
-            raise ctx.error(f"{key}.plane", f"{plane!r} must be two of the task axes '{robot.task_axes}', e.g. "
+            raise ctx.error(f"{key}.plane", f"{show(plane)} must be two of the task axes '{robot.task_axes}', e.g. "
                                             f"\"{robot.task_axes[:2]}\"", plane)
-        if m < 2:
-            raise ctx.error(key, "a circle needs a task of at least two axes", m)
         i, j = robot.task_axes.index(plane[0]), robot.task_axes.index(plane[1])
         amplitude, phases = np.zeros(m), np.zeros(m)
         amplitude[[i, j]] = radius
@@ -299,9 +425,13 @@ def _reference(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray)
     waypoints = table["waypoints"]
     if not isinstance(waypoints, list) or len(waypoints) < 2:
         raise ctx.error(f"{key}.waypoints", "expected a list of at least two points", waypoints)
+    for i, p in enumerate(waypoints):
+        if isinstance(p, list) and len(p) != m:
+            raise ctx.error(f"{key}.waypoints[{i}]", f"{len(p)} entries for the {m} task axes ('{robot.task_axes}') of "
+                                                     f"robot '{robot.name}'; give every waypoint {m} coordinates [m]", p)
     points = [np.array(ctx.vector(p, f"{key}.waypoints[{i}]", m)) for i, p in enumerate(waypoints)]
     times = ctx.vector(table["times"], f"{key}.times", len(points))
-    if any(b <= a for a, b in zip(times, times[1:])):
+    if any(b <= a for a, b in itertools.pairwise(times)):
         raise ctx.error(f"{key}.times", f"{times} must increase strictly", times)
     return MinimumJerk(points, times)
 
@@ -333,7 +463,7 @@ def _neighbours(ctx: Context, raw: dict[str, Any], key: str, names: list[str], l
             raise ctx.error(f"{key}.weights", "the weights are already in neighbours = { name = weight }; remove one")
         for name in value:
             if name not in names:
-                raise ctx.error(f"{key}.neighbours.{name}", f"'{name}' is not a robot of this scenario {names}", name)
+                raise ctx.error(join(f"{key}.neighbours", name), f"{show(name)} is not a robot of this scenario {names}", name)
         return tuple(value), _weights(ctx, [value[n] for n in value], f"{key}.neighbours", len(value))
     if not isinstance(value, list) or not value or not all(isinstance(n, str) for n in value):
         raise ctx.error(f"{key}.neighbours", "expected { name = weight, ... } or a list of robot names with weights",

@@ -15,7 +15,7 @@ from typing import Any
 from ..errors import ScenarioError
 from ..team.graph import Team
 from .building import build_team
-from .schema import ScenarioSpec, parse_spec
+from .schema import ScenarioSpec, one_line, parse_spec, show
 
 MAX_FILE_BYTES = 10 * 2**20  # a scenario is a small text file
 
@@ -70,23 +70,44 @@ def read_toml(path: Path) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}", path=path) from exc
+        raise ScenarioError(f"{path}: not valid TOML: {one_line(str(exc))}; fix the file (a scenario is TOML, see "
+                            "the shipped paper-sim.toml)", path=path) from exc
+    except RecursionError as exc:  # tomllib parses nested arrays and inline tables recursively
+        raise ScenarioError(f"{path}: not a scenario: its arrays or tables are nested too deeply for the TOML reader; "
+                            "a scenario nests a few levels at most", path=path) from exc
 
 
+MAX_EXTENDS = 32  # bases in a chain of `extends`
 MERGED_TABLES = ("defaults", "viewer")  # merged key by key under `extends`; other keys are replaced
 EXCLUSIVE = {"follower": "followers", "followers": "follower"}
 
 
+def _is_file(path: Path) -> bool:
+    """`path.is_file()`, False for names the system refuses (too long, embedded NUL)."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
 def _locate(source: str | Path, relative_to: Path | None = None) -> Path:
+    """The file of a scenario name or path (`relative_to`: the file whose `extends` names it).
+
+    Raises:
+        ScenarioError: Neither a shipped scenario nor a file (prefixed with `relative_to` and
+            "extends: " when it is a base).
+    """
     shipped = shipped_scenarios()
     if str(source) in shipped:
         return shipped[str(source)]
     path = Path(source)
-    if relative_to is not None and not path.is_absolute() and not path.is_file():
+    if relative_to is not None and not path.is_absolute() and not _is_file(path):
         path = relative_to.parent / path
-    if not path.is_file():
-        raise ScenarioError(f"scenario '{source}' is neither a shipped scenario {sorted(shipped)} nor a file",
-                            path=path, value=str(source))
+    if not _is_file(path):
+        where = f"{relative_to}: extends: " if relative_to is not None else ""
+        raise ScenarioError(f"{where}scenario {show(str(source))} is neither a shipped scenario {sorted(shipped)} nor "
+                            "a file; give a shipped name or the path of a scenario file", path=relative_to or path,
+                            key="extends" if relative_to is not None else None, value=str(source))
     return path
 
 
@@ -103,12 +124,15 @@ def read_scenario_table(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, A
     if base is None:
         return data
     if not isinstance(base, str):
-        raise ScenarioError(f"{path}: extends: expected a scenario name or path (a string), got {base!r}", path=path,
-                            key="extends", value=base)
+        raise ScenarioError(f"{path}: extends: expected a scenario name or path (a string), got {show(base)}",
+                            path=path, key="extends", value=base)
     base_path = _locate(base, path)
     if base_path.resolve() in _seen or base_path.resolve() == path.resolve():
-        raise ScenarioError(f"{path}: extends: '{base}' extends this file again (a cycle); remove one", path=path,
+        raise ScenarioError(f"{path}: extends: {show(base)} extends this file again (a cycle); remove one", path=path,
                             key="extends", value=base)
+    if len(_seen) >= MAX_EXTENDS:
+        raise ScenarioError(f"{path}: extends: more than {MAX_EXTENDS} bases in a chain; extend a scenario that is "
+                            "complete instead", path=path, key="extends", value=base)
     merged = read_scenario_table(base_path, _seen + (path.resolve(),))
     for key, value in data.items():
         if key in MERGED_TABLES and isinstance(value, dict) and isinstance(merged.get(key), dict):
@@ -118,7 +142,7 @@ def read_scenario_table(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, A
         if key in EXCLUSIVE:
             merged.pop(EXCLUSIVE[key], None)
     if "name" not in data:
-        merged["name"] = path.stem
+        merged.pop("name", None)  # the derived file's own name: its file name (see `parse_spec`)
     return merged
 
 
@@ -128,6 +152,9 @@ def load_scenario(source: str | Path) -> Scenario:
     Raises:
         ScenarioError: Unknown name, unreadable or invalid file (the message names the key and the fix).
     """
+    if not isinstance(source, (str, Path)):
+        raise ScenarioError(f"load_scenario: {show(source)} is not a scenario name or path; give e.g. 'paper-sim' or "
+                            "'my-scenario.toml'", value=source)
     path = _locate(source)
     return parse_scenario(read_scenario_table(path), path)
 

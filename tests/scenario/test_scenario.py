@@ -6,10 +6,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from robot_containment.errors import ScenarioError
 from robot_containment.control.references import Harmonic
-from robot_containment.scenario.loading import load_scenario, shipped_scenarios
 from robot_containment.control.subtasks import JointCombinationCost, JointLimitCost
+from robot_containment.errors import ScenarioError
+from robot_containment.scenario.loading import load_scenario, shipped_scenarios
 
 
 def test_shipped_scenarios():
@@ -100,7 +100,7 @@ def test_minimal_user_scenario_builds(tmp_path):
 
 @pytest.mark.parametrize("old, new, key, fix", [
     ('duration = 1.0', 'duration = 1.0\nspeed = 3', "speed", "unknown key; allowed keys are"),
-    ('weights = [0.5, 0.5]', 'weights = [0.7, 0.5]', "follower", "not a convex combination"),
+    ('weights = [0.5, 0.5]', 'weights = [0.7, 0.5]', "follower.weights", "not a convex combination"),
     ('weights = [0.5, 0.5]', 'weights = [1.0]', "follower.weights", "expected 2 entries, got 1"),
     ('reference = { type = "constant", point = [0.5, 0.5] }', 'reference = { type = "spiral" }', "leaders\\[0\\].reference.type", "'spiral' is unknown; use one of"),
     ('urdf = "sim_leader_1.urdf"', 'urdf = "nope.urdf"', "leaders\\[0\\].urdf", "not found .* fix the path"),
