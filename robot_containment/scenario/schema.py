@@ -249,8 +249,11 @@ class Context:
         if isinstance(value, str):
             raise self.error(key, f"expected a list of joint names, got the string {show(value)}; write "
                                   f"{key.rsplit('.', 1)[-1]} = [{_toml_string(value[:MAX_SHOWN])}]", value)
-        if not isinstance(value, list) or not all(isinstance(v, str) and v and "\x00" not in v for v in value):
+        if not isinstance(value, list):
             raise self.error(key, f"expected a list of joint names (strings), got {show(value)}", value)
+        for i, name in enumerate(value):
+            if not isinstance(name, str) or not name or "\x00" in name:
+                raise self.error(f"{key}[{i}]", f"expected a joint name (a non-empty string), got {show(name)}", name)
         repeated = sorted({v for v in value if value.count(v) > 1})
         if repeated:
             raise self.error(key, f"joint {repeated[0]!r} is listed twice; list each joint once", value)
@@ -435,9 +438,12 @@ def check_robot(ctx: Context, spec: dict[str, Any], key: str, role: str,
         raise ctx.error(key, "give exactly one of 'urdf' (a file) or 'example_robot_data' (a robot name)")
     ctx.path_string(spec[sources[0]], f"{key}.{sources[0]}", "URDF file" if sources[0] == "urdf" else "robot name")
     frame = spec["task_frame"]
-    if not (isinstance(frame, str) and frame) and not (
-            isinstance(frame, list) and frame and all(isinstance(f, str) and f for f in frame)):
+    if not (isinstance(frame, str) and frame) and not (isinstance(frame, list) and frame):
         raise ctx.error(f"{key}.task_frame", f"expected a frame name or a list of them, got {show(frame)}", frame)
+    for i, name in enumerate(frame if isinstance(frame, list) else []):
+        if not isinstance(name, str) or not name:
+            raise ctx.error(f"{key}.task_frame[{i}]", f"expected a frame name (a non-empty string), got {show(name)}",
+                            name)
     if isinstance(frame, list) and len(set(frame)) != len(frame):
         twice = next(f for f in frame if frame.count(f) > 1)
         raise ctx.error(f"{key}.task_frame", f"frame {show(twice)} is listed twice; list each task frame once", frame)
@@ -580,13 +586,14 @@ def check_edges(ctx: Context, robot: RobotSpec, names: list[str], leaders: list[
         check_weights(ctx, raw["weights"], f"{key}.weights", len(leaders))
         return
     if isinstance(value, dict):
-        if "weights" in raw:
-            raise ctx.error(f"{key}.weights", "the weights are already in neighbours = { name = weight }; remove one")
         if not value:
             raise ctx.error(f"{key}.neighbours", "empty; give the robots it follows with their weights, e.g. "
                                                  "neighbours = { L1 = 0.5, L2 = 0.5 }")
         listed = list(value)
-    elif isinstance(value, list) and value and all(isinstance(n, str) for n in value):
+    elif isinstance(value, list) and value:
+        for i, name in enumerate(value):
+            if not isinstance(name, str):
+                raise ctx.error(f"{key}.neighbours[{i}]", f"expected a robot name (a string), got {show(name)}", name)
         listed = value
     else:
         raise ctx.error(f"{key}.neighbours", f"expected {{ name = weight, ... }} or a list of robot names with weights, "
@@ -600,6 +607,8 @@ def check_edges(ctx: Context, robot: RobotSpec, names: list[str], leaders: list[
         if listed.count(name) > 1:
             raise ctx.error(where, f"'{name}' is listed twice; list each neighbour once", name)
     if isinstance(value, dict):
+        if "weights" in raw:
+            raise ctx.error(f"{key}.weights", "the weights are already in neighbours = { name = weight }; remove one")
         weights = [ctx.number(value[n], join(f"{key}.neighbours", n), non_negative=True) for n in listed]
         check_convex(ctx, weights, f"{key}.neighbours")
         return
@@ -714,7 +723,7 @@ def parse_spec(data: dict[str, Any], path: Path | str) -> ScenarioSpec:
                  "qd": ctx.number(table.get("qd", 0.0), "sensor_noise.qd", non_negative=True),
                  "seed": float(ctx.integer(table.get("seed", 0), "sensor_noise.seed", maximum=MAX_SEED))}
     delay = ctx.integer(data.get("control_delay", 0), "control_delay")
-    if delay and delay * (period or dt) >= duration:
+    if delay and delay >= duration / (period or dt):  # (an int against a float: no overflow for huge delays)
         raise ctx.error("control_delay", f"{delay} control periods are the whole run ({duration:g} s) or more; give a "
                                          "delay shorter than the duration", delay)
     plant = ctx.choice(data.get("plant", "pinocchio"), "plant", PLANT_ENGINES)

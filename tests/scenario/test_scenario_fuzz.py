@@ -30,6 +30,7 @@ import pytest
 from helpers import REPO
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_reliability import RICH
 
 from robot_containment.errors import RobotContainmentError, ScenarioError
 from robot_containment.scenario.loading import load_scenario, shipped_scenarios
@@ -37,8 +38,9 @@ from robot_containment.scenario.loading import load_scenario, shipped_scenarios
 WATCHDOG_S = 30  # [s] a build of a shipped scenario takes ~0.03 s (the Panda example ~2 s)
 SHIPPED = {name: path for name, path in shipped_scenarios().items()}
 EXAMPLES = {p.stem: p for p in sorted((REPO / "examples").glob("*.toml"))}
-SOURCES = {**SHIPPED, **EXAMPLES}
-TABLES = {name: tomllib.loads(path.read_text()) for name, path in SOURCES.items()}
+TEXTS = {**{name: path.read_bytes() for name, path in {**SHIPPED, **EXAMPLES}.items()},
+         "rich": RICH.encode()}  # a scenario with every key (tests/scenario/test_reliability.py)
+TABLES = {name: tomllib.loads(text.decode()) for name, text in TEXTS.items()}
 FAST = sorted(n for n, t in TABLES.items() if "example_robot_data" not in repr(t))  # URDF-only scenarios
 SLOW = sorted(set(TABLES) - set(FAST))  # example_robot_data arms (meshes: ~2 s a build)
 
@@ -222,7 +224,7 @@ def mutated_tables(draw: st.DrawFn, names: list[str]) -> tuple[str, dict[str, An
 @st.composite
 def mutated_texts(draw: st.DrawFn, names: list[str]) -> tuple[str, bytes]:
     name = draw(st.sampled_from(names))
-    text = SOURCES[name].read_bytes()
+    text = TEXTS[name]
     for _ in range(draw(st.integers(min_value=1, max_value=3))):
         lines = text.splitlines(keepends=True)
         op = draw(st.sampled_from(["truncate", "insert", "overwrite", "delete_line", "repeat_line", "swap_lines"]))
@@ -282,39 +284,46 @@ def build_outcome(path: Path) -> str:
     return "ok"
 
 
+def _folder(factory: pytest.TempPathFactory) -> Path:
+    """A new folder with a meshes/ subfolder (the rich scenario's package_dirs)."""
+    folder = factory.mktemp("fuzz")
+    (folder / "meshes").mkdir()
+    return folder
+
+
 FUZZ = settings(derandomize=True, database=None, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=2000)
 @given(case=mutated_tables(FAST))
 def test_mutated_tables_build_or_fail_with_a_message(tmp_path_factory: pytest.TempPathFactory,
                                                      case: tuple[str, dict[str, Any]]) -> None:
     name, table = case
     text = toml_document(table)
     assert same(tomllib.loads(text), table), "the test's TOML writer lost a value"
-    path = tmp_path_factory.mktemp("fuzz") / f"{name}.toml"
+    path = _folder(tmp_path_factory) / f"{name}.toml"
     path.write_text(text, encoding="utf-8")
     build_outcome(path)
 
 
-@settings(FUZZ, max_examples=150)
+@settings(FUZZ, max_examples=800)
 @given(case=mutated_texts(FAST))
 def test_mutated_texts_build_or_fail_with_a_message(tmp_path_factory: pytest.TempPathFactory,
                                                     case: tuple[str, bytes]) -> None:
     name, text = case
-    path = tmp_path_factory.mktemp("fuzz") / f"{name}.toml"
+    path = _folder(tmp_path_factory) / f"{name}.toml"
     path.write_bytes(text)
     build_outcome(path)
 
 
 @pytest.mark.skipif(not SLOW, reason="no example_robot_data scenario in examples/")
-@settings(FUZZ, max_examples=6)
+@settings(FUZZ, max_examples=10)
 @given(case=mutated_tables(SLOW or FAST))
 def test_mutated_example_robot_data_scenarios(tmp_path_factory: pytest.TempPathFactory,
                                               case: tuple[str, dict[str, Any]]) -> None:
     name, table = case
-    path = tmp_path_factory.mktemp("fuzz") / f"{name}.toml"
+    path = _folder(tmp_path_factory) / f"{name}.toml"
     path.write_text(toml_document(table), encoding="utf-8")
     build_outcome(path)
 
@@ -322,6 +331,7 @@ def test_mutated_example_robot_data_scenarios(tmp_path_factory: pytest.TempPathF
 def test_the_oracle_accepts_the_unmutated_files(tmp_path: Path) -> None:
     """The writer and the oracle on the sources as they are: every one builds (no mutation, no error)."""
     for name in FAST:
+        (tmp_path / "meshes").mkdir(exist_ok=True)
         path = tmp_path / f"{name}.toml"
         path.write_text(toml_document(TABLES[name]), encoding="utf-8")
         assert build_outcome(path) == "ok", name
