@@ -536,9 +536,13 @@ def check_robot(ctx: Context, spec: dict[str, Any], key: str, role: str,
 
 
 # ------------------------------------------------------------------ the graph
-def check_weights(ctx: Context, value: Any, key: str, count: int) -> None:
-    """Weights over `count` neighbours: a list (a_z >= 0, sum 1) or { type = "blend", start, end, t0, t1 }."""
+def check_weights(ctx: Context, value: Any, key: str, over: list[str]) -> None:
+    """Weights over the neighbours `over`: a list (a_z >= 0, sum 1) or { type = "blend", start, end, t0, t1 }."""
+    count = len(over)
     if isinstance(value, list):
+        if len(value) != count:
+            raise ctx.error(key, f"expected {count} entries, got {len(value)}: give one weight per robot it follows "
+                                 f"{over} (non-negative, summing to 1)", value)
         check_convex(ctx, ctx.vector(value, key, count, non_negative=True), key)
         return
     table = ctx.table(value, key)
@@ -550,6 +554,9 @@ def check_weights(ctx: Context, value: Any, key: str, count: int) -> None:
         if required not in table:
             raise ctx.error(f"{key}.{required}", "missing for blended weights")
     for end in ("start", "end"):
+        if isinstance(table[end], list) and len(table[end]) != count:
+            raise ctx.error(f"{key}.{end}", f"expected {count} entries, got {len(table[end])}: give one weight per "
+                                            f"robot it follows {over}", table[end])
         check_convex(ctx, ctx.vector(table[end], f"{key}.{end}", count, non_negative=True), f"{key}.{end}")
     t0, t1 = ctx.number(table["t0"], f"{key}.t0"), ctx.number(table["t1"], f"{key}.t1")
     if not t1 > t0:
@@ -583,7 +590,7 @@ def check_edges(ctx: Context, robot: RobotSpec, names: list[str], leaders: list[
     raw, key = robot.raw, robot.key
     value = raw.get("neighbours")
     if value is None:
-        check_weights(ctx, raw["weights"], f"{key}.weights", len(leaders))
+        check_weights(ctx, raw["weights"], f"{key}.weights", leaders)
         return
     if isinstance(value, dict):
         if not value:
@@ -614,7 +621,7 @@ def check_edges(ctx: Context, robot: RobotSpec, names: list[str], leaders: list[
         return
     if "weights" not in raw:
         raise ctx.error(f"{key}.weights", f"missing; give {len(listed)} weights for the neighbours {listed}")
-    check_weights(ctx, raw["weights"], f"{key}.weights", len(listed))
+    check_weights(ctx, raw["weights"], f"{key}.weights", listed)
 
 
 # ------------------------------------------------------------------ the top level
@@ -692,6 +699,9 @@ def parse_spec(data: dict[str, Any], path: Path | str) -> ScenarioSpec:
             raise ctx.error("followers", f"expected one or more [[followers]] tables, got {show(data['followers'])}",
                             data["followers"])
         follower_tables += [(f"followers[{i}]", f) for i, f in enumerate(data["followers"])]
+    if isinstance(data.get("follower"), list):
+        raise ctx.error("follower", "[[follower]] is an array of tables; write [follower] for the paper's one follower "
+                                    "(weights over the leaders) or [[followers]] for several (with neighbours)")
     for key, spec in follower_tables:
         table = ctx.table(spec, key)
         ctx.check_keys(table, FOLLOWER_KEYS, key)
