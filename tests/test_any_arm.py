@@ -240,9 +240,20 @@ def offline():
 
 
 @pytest.fixture(scope="module")
-def robots(offline) -> dict[str, Robot]:
-    """Every arm loaded once with its visual geometry, offline."""
-    return {name: case.load(load_geometry=True) for name, case in ARMS.items()}
+def loaded(offline) -> dict[str, tuple[Robot, list[warnings.WarningMessage]]]:
+    """Every arm loaded once with its visual geometry, offline, with the warnings of loading."""
+    out = {}
+    for name, case in ARMS.items():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            robot = case.load(load_geometry=True)
+        out[name] = (robot, list(caught))
+    return out
+
+
+@pytest.fixture(scope="module")
+def robots(loaded) -> dict[str, Robot]:
+    return {name: robot for name, (robot, _) in loaded.items()}
 
 
 @dataclass
@@ -286,8 +297,11 @@ def run(request, robots) -> CircleRun:
 
 # ------------------------------------------------------------------ tests per arm
 @pytest.mark.parametrize("name", sorted(ARMS))
-def test_meshes_load_offline(robots, name):
-    robot = robots[name]
+def test_meshes_load_offline_without_warnings(loaded, name):
+    robot, caught = loaded[name]
+    with pytest.raises(OSError, match="offline"):
+        socket.create_connection(("example.org", 80))  # the network really was cut while loading
+    assert not caught, [f"{w.category.__name__}: {w.message}" for w in caught]
     share = example_robot(name).package_dir
     meshes = [Path(g.meshPath) for g in robot.visual_model.geometryObjects if "/" in g.meshPath]
     assert meshes, f"{name}: no mesh in the visual model"
@@ -378,7 +392,7 @@ def test_gravity_oracles_bracket_the_true_maximum():
 
 # ------------------------------------------------------------------ the discrete-time warning
 UR10_Q0 = np.array(ARMS["ur10"].q0)
-OLD_GAINS = dict(phi=1.0, lam=2.0, sigma=5.0)  # the README's gains before the defaults
+OLD_GAINS = {"phi": 1.0, "lam": 2.0, "sigma": 5.0}  # the README's gains before the defaults
 
 
 def _controller_with_warnings(period: float, **gains: Any) -> tuple[Controller, list[warnings.WarningMessage]]:

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-
 from helpers import REPO
+
 from robot_containment.control.gains import Gains
 from robot_containment.errors import AccuracyError, AccuracyWarning, DiscreteTimeWarning
 from robot_containment.scenario.loading import load_scenario, parse_scenario

@@ -1,0 +1,118 @@
+"""The per-arm table of the README: eleven example_robot_data arms on the default controller.
+
+    python benchmarks/any_arm_table.py                 # every arm, Markdown table on stdout
+    python benchmarks/any_arm_table.py --arms ur10 z1  # a subset
+
+The runs are those of `tests/test_any_arm.py` (the arms, start poses and joint subsets are
+imported from there, so the table and the acceptance tests cannot drift apart): the default
+`Controller(robot, q_reference=q0)` evaluated every 1 ms with the torque held in between,
+Pinocchio's ABA as the plant, a 3 cm circle (period 4 s) in the x-y plane about the start point,
+6 s. Columns: joints controlled; |X(6 s) - X_d(6 s)| from forward kinematics of the final state;
+the largest excursion past a URDF joint limit (0 when inside); the fraction of the steps after
+1 s in which some joint's commanded torque exceeded its bound; the warnings raised while building
+the controller and simulating; the wall time of the 6 s simulation alone (this machine, one
+process; model loading is not included). Not a test: nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def acceptance_module() -> ModuleType:
+    """`tests/test_any_arm.py`, imported by path (tests/ is not a package).
+
+    Raises:
+        ImportError: The test module is missing (the table needs a source checkout).
+    """
+    path = REPO / "tests" / "test_any_arm.py"
+    if not path.is_file():
+        raise ImportError(f"{path} not found: run this script from a source checkout of robot_containment")
+    spec = importlib.util.spec_from_file_location("test_any_arm", path)
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    sys.modules["test_any_arm"] = module  # dataclasses resolve their module by name
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
+
+
+def measure(module: ModuleType, name: str) -> dict[str, Any]:
+    """One arm's row: the acceptance run and its numbers.
+
+    Args:
+        module: `acceptance_module()`.
+        name: The arm (a key of its `ARMS`).
+
+    Returns:
+        {"arm", "dof", "error_m", "limit_violation_rad", "saturated_after_1s", "warnings",
+        "wall_s", "torque_bound"}.
+    """
+    case = module.ARMS[name]
+    robot = case.load(load_geometry=False)
+    run = module.run_circle(case, robot)
+    log, t = run.log, run.result.t
+    error = float(np.linalg.norm(robot.task_position(log.q[-1]) - run.reference.sample(t[-1])[0]))
+    bounded = np.isfinite(log.lower_limit) & np.isfinite(log.upper_limit)
+    past = np.maximum(log.lower_limit - log.q.min(axis=0), log.q.max(axis=0) - log.upper_limit)
+    violation = float(max(np.max(past[bounded], initial=0.0), 0.0))
+    late = t >= 1.0
+    saturated = float(np.mean(np.any(np.abs(log.tau_cmd[late]) > log.torque_limit, axis=1)))
+    names = []
+    for caught in run.warnings:
+        joint = getattr(caught.message, "joint", None)
+        names.append(f"{caught.category.__name__}" + (f" ({joint})" if joint else ""))
+    return {
+        "arm": name,
+        "dof": robot.dof,
+        "error_m": error,
+        "limit_violation_rad": violation,
+        "saturated_after_1s": saturated,
+        "warnings": names,
+        "wall_s": float(run.result.wall_time_s),
+        "torque_bound": "given (URDF effort 0)" if case.torque_limit is not None else "URDF",
+    }
+
+
+def markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows as a Markdown table."""
+    lines = [
+        ("| arm | dof | torque bound | \\|e\\| at 6 s [m] | max joint-limit violation [rad] | saturated after 1 s "
+         "| warnings | wall time [s] |"),
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['arm']} | {r['dof']} | {r['torque_bound']} | {r['error_m']:.2e} | {r['limit_violation_rad']:.3g} "
+            f"| {100 * r['saturated_after_1s']:.1f} % | {', '.join(r['warnings']) or 'none'} | {r['wall_s']:.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the table; returns the exit code."""
+    module = acceptance_module()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--arms", nargs="+", choices=sorted(module.ARMS), default=list(module.ARMS),
+                        help="arms to run (default: all eleven)")
+    args = parser.parse_args(argv)
+    rows = []
+    for name in args.arms:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # recorded per run in the table, not printed
+            rows.append(measure(module, name))
+    print(markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
