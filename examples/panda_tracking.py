@@ -7,10 +7,13 @@ a real robot; here the "robot" is Pinocchio's ABA integrated with semi-implicit 
 import numpy as np
 import pinocchio as pin
 
-from robot_containment import Controller, JointLimitCost, Robot
+from robot_containment import Controller, Robot
 
 robot = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
-controller = Controller(robot, phi=1.0, lam=2.0, sigma=5.0, subtask=JointLimitCost.from_robot(robot, gain=2.0))
+q = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])
+# The defaults: gains sized by the Panda's inertia for a 1 ms loop, joint limits kept by the limit
+# guard, the start posture held in the null space, torque bounds from the URDF.
+controller = Controller(robot, q_reference=q, control_period=1e-3)
 
 
 def target(t):  # a 10 cm circle in a tilted plane: position, velocity, acceleration
@@ -21,7 +24,6 @@ def target(t):  # a 10 cm circle in a tilted plane: position, velocity, accelera
             -r * w * w * (np.cos(w * t) * u + np.sin(w * t) * v))
 
 
-q = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])
 qd = np.zeros(7)
 data = robot.model.createData()
 dt = 1e-3

@@ -536,7 +536,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="a shipped scenario name (see 'list') or a path to a .toml file")
     run.add_argument("--duration", type=_number("--duration", " [s]", "5"), help="[s] override the scenario's duration")
     run.add_argument("--dt", type=_number("--dt", " [s]", "0.001"), help="[s] override the integration step")
-    run.add_argument("--integrator", choices=["rk4", "euler"], help="override the integrator")
+    run.add_argument("--integrator", choices=["rk4", "heun", "euler"], help="override the integrator")
     run.add_argument("--control-period", type=_number("--control-period", " [s]", "0.005"),
                      help="[s] sample-and-hold control at this period (a multiple of dt)")
     run.add_argument("--log-every", type=_count("--log-every", "10"), default=1,
