@@ -536,7 +536,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="a shipped scenario name (see 'list') or a path to a .toml file")
     run.add_argument("--duration", type=_number("--duration", " [s]", "5"), help="[s] override the scenario's duration")
     run.add_argument("--dt", type=_number("--dt", " [s]", "0.001"), help="[s] override the integration step")
-    run.add_argument("--integrator", choices=["rk4", "euler"], help="override the integrator")
+    run.add_argument("--integrator", choices=["rk4", "heun", "euler"], help="override the integrator")
     run.add_argument("--control-period", type=_number("--control-period", " [s]", "0.005"),
                      help="[s] sample-and-hold control at this period (a multiple of dt)")
     run.add_argument("--log-every", type=_count("--log-every", "10"), default=1,
@@ -559,6 +559,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
     lister = sub.add_parser("list", help="list the shipped scenarios")
     lister.set_defaults(handler=_list)
+    from .study.cli import add_parser as add_study_parser
+
+    add_study_parser(sub)
     return parser
 
 
@@ -582,7 +585,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `robot-containment list | head -1`
         sys.stderr.close()
         return 128 + signal.SIGPIPE
-    except Exception as exc:  # noqa: BLE001 -- the last resort: one line, not a traceback
+    except Exception as exc:
         return _report(args, f"internal error (a bug in robot-containment, please report it): {type(exc).__name__}: "
                              f"{one_line(exc)}" + ("" if args.debug else "; rerun with --debug for the traceback"),
                        EXIT_BUG)

@@ -175,15 +175,16 @@ class JointLimitCost(QuadraticSubTask):
         self.lower, self.upper, self.bounded = _limits(lower, upper, "JointLimitCost")
         self.dof = len(self.lower)
         self.gain = _check_gain(gain, "JointLimitCost")
-        span2 = np.where(self.bounded, (self.upper - self.lower) ** 2, 1.0)
-        mid = np.where(self.bounded, 0.5 * (self.lower + self.upper), 0.0)
+        lower, upper = np.where(self.bounded, self.lower, 0.0), np.where(self.bounded, self.upper, 1.0)
+        span2 = (upper - lower) ** 2
+        mid = np.where(self.bounded, 0.5 * (lower + upper), 0.0)
         weight = np.where(self.bounded, 1.0 / span2, 0.0)
         self.Q = np.diag(weight)
         self.r = weight * mid
         self.offset = float(0.5 * np.sum(weight * mid**2))
 
     @classmethod
-    def from_robot(cls, robot: Any, gain: float = 1.0) -> "JointLimitCost":
+    def from_robot(cls, robot: Any, gain: float = 1.0) -> JointLimitCost:
         """(19) with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain)
 
@@ -238,7 +239,7 @@ class JointLimitBarrierCost(SubTask):
         return self._evaluate(q)[2] * qd
 
     @classmethod
-    def from_robot(cls, robot: Any, gain: float = 1.0, margin: float = 0.02) -> "JointLimitBarrierCost":
+    def from_robot(cls, robot: Any, gain: float = 1.0, margin: float = 0.02) -> JointLimitBarrierCost:
         """The barrier with the URDF limits of `robot` (unbounded joints skipped)."""
         return cls(robot.lower_limits, robot.upper_limits, gain, margin)
 
