@@ -70,7 +70,15 @@ def measure(module: ModuleType, name: str) -> dict[str, Any]:
     names = []
     for caught in run.warnings:
         joint = getattr(caught.message, "joint", None)
-        names.append(f"{caught.category.__name__}" + (f" ({joint})" if joint else ""))
+        detail = joint or ""
+        if joint and caught.category.__name__ == "GravityBoundWarning":
+            worst = np.atleast_1d(caught.message.value)[0]  # the joint's largest gravity torque [N m]
+            detail += f": B = {run.controller.torque_limit[robot.joint_names.index(joint)]:.3g} < {worst:.3g} N m"
+        names.append(caught.category.__name__ + (f" ({detail})" if detail else ""))
+    bound = "URDF"
+    if case.torque_limit is not None:
+        unset = [j for j, b in zip(robot.joint_names, robot.effort_limits) if not b > 0]
+        bound = f"given: {', '.join(f'{b:g}' for b in sorted(set(case.torque_limit)))} N m (URDF effort 0 on {', '.join(unset)})"
     return {
         "arm": name,
         "dof": robot.dof,
@@ -79,7 +87,7 @@ def measure(module: ModuleType, name: str) -> dict[str, Any]:
         "saturated_after_1s": saturated,
         "warnings": names,
         "wall_s": float(run.result.wall_time_s),
-        "torque_bound": "given (URDF effort 0)" if case.torque_limit is not None else "URDF",
+        "torque_bound": bound,
     }
 
 

@@ -253,6 +253,7 @@ def loaded(offline) -> dict[str, tuple[Robot, list[warnings.WarningMessage]]]:
 
 @pytest.fixture(scope="module")
 def robots(loaded) -> dict[str, Robot]:
+    """The loaded arms by name."""
     return {name: robot for name, (robot, _) in loaded.items()}
 
 
@@ -292,6 +293,7 @@ def run_circle(case: ArmCase, robot: Robot) -> CircleRun:
 
 @pytest.fixture(scope="module", params=sorted(ARMS))
 def run(request, robots) -> CircleRun:
+    """The acceptance run of one arm, shared by the checks below."""
     return run_circle(ARMS[request.param], robots[request.param])
 
 
