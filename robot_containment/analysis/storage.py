@@ -9,7 +9,9 @@ O(dt^order) instead, so its size relative to V(0) says whether a run is numerica
 The identity needs the plant to be the controller's model: with a perturbed plant (model
 mismatch, friction) or a plant that integrates itself (MuJoCo) the residual is reported but the
 verdict is "not applicable". Above `TOLERANCE` the run is flagged inaccurate, with the step that would bring the residual to
-a tenth of the tolerance, dt (0.1 tolerance / residual)^(1 / order). While a controller damps
+a tenth of the tolerance, dt (0.1 tolerance / residual)^(1 / order), between dt / 8 and dt / 2
+(a residual far above the tolerance comes from an unstable step, not from the O(dt^order)
+error, so the order's extrapolation would overshoot). While a controller damps
 J J^T near a singularity the identity J phi = e + edot, and with it the balance, does not hold:
 the residual is accumulated over the steps without damping only (`damped_fraction` says how
 much of the run was left out).
@@ -83,6 +85,7 @@ def accuracy(result: Any, tolerance: float = TOLERANCE) -> Accuracy:
     suggested = None
     if not ok:
         order = max(1, int(getattr(result, "order", 1)))
-        suggested = float(result.dt * (0.1 * tolerance / relative) ** (1.0 / order))
+        factor = min(0.5, max(0.125, (0.1 * tolerance / relative) ** (1.0 / order)))
+        suggested = float(result.dt * factor)
     return Accuracy(worst, relative, tolerance, ok, suggested, float(result.t[k]) if residual.size else 0.0,
                     float(damped.mean()) if damped.size else 0.0, applicable, getattr(result, "balance_note", ""))

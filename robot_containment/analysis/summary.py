@@ -18,6 +18,7 @@ from .stability import stability_bounds
 from .storage import accuracy
 
 SUMMARY_TIMES = (0.0, 1.0, 2.0, 5.0, 10.0, 20.0)  # [s] times of `error_norm_at`
+LIMIT_TOLERANCE = 0.01  # [rad or m] a joint this far past its URDF limit is flagged
 
 
 def _error_norm_at(t: np.ndarray, e: np.ndarray) -> dict[str, float]:
@@ -87,10 +88,21 @@ def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) ->
         violation = np.maximum(np.maximum(lower - log.q.min(axis=0), log.q.max(axis=0) - upper), 0.0)
         bound, bound_after = stability_bounds(member, log, t, after=(0.0, min(1.0, float(t[-1]))))
         if not bound_after["satisfied"]:
+            if bound_after["B_min"] <= bound_after["Omega_max"]:
+                advice = (f"it cannot hold with these torque bounds: the smallest bound B_min = {bound_after['B_min']:.4g} "
+                          f"N m is below the largest gravity torque Omega_max = {bound_after['Omega_max']:.4g} N m of "
+                          "the arm (another joint's), whatever phi")
+            else:
+                advice = "lower phi or raise the torque limit for the guarantee"
             flags.append({"kind": "stability_bound", "robot": log.name, "message": (
                 f"robot '{log.name}': phi_max = {bound_after['phi_max']:.4g} violates the stability condition (10) "
                 f"(bound {bound_after['bound']:.3g} after t = {bound_after['after_s']:g} s); (10) is sufficient, not "
-                "necessary: lower phi or raise the torque limit for the guarantee")})
+                f"necessary: {advice}")})
+        if violation.max() > LIMIT_TOLERANCE:
+            j = int(np.argmax(violation))
+            joint = log.joint_names[j] if log.joint_names else f"#{j + 1}"
+            flags.append({"kind": "joint_limit", "robot": log.name, "message": (
+                f"robot '{log.name}': joint '{joint}' went {violation[j]:.3g} rad past its URDF limit")})
         active = log.limit_active != 0
         switches = int(np.count_nonzero(np.any(active[1:] != active[:-1], axis=1))) if len(t) > 1 else 0
         robots.append(

@@ -445,12 +445,20 @@ def _reduce(model: pin.Model, visual: pin.GeometryModel | None, selection: Joint
     `locked_configuration`; check that `joints=[...]` was given in the model's order."""
     q_ref = _locked_positions(model, selection, locked_configuration, label)
     ids = [model.getJointId(j) for j in selection.locked]
-    if not ids:
-        reduced, reduced_visual = model, visual
-    elif visual is None:
-        reduced, reduced_visual = pin.buildReducedModel(model, ids, q_ref), None
-    else:
-        reduced, (reduced_visual,) = pin.buildReducedModel(model, [visual], ids, q_ref)
+    try:
+        if not ids:
+            reduced, reduced_visual = model, visual
+        elif visual is None:
+            reduced, reduced_visual = pin.buildReducedModel(model, ids, q_ref), None
+        else:
+            reduced, (reduced_visual,) = pin.buildReducedModel(model, [visual], ids, q_ref)
+    except ValueError as exc:  # Pinocchio: "Several frames match the filter" when a joint and a link share a name
+        names = [f.name for f in model.frames]
+        shared = sorted({n for n in names if names.count(n) > 1})
+        raise ModelError(
+            f"{label}: Pinocchio cannot lock {list(selection.locked)} in this model ({exc}); frames {shared} are named "
+            "twice (a joint and a link of the same name): rename one of them in the URDF",
+            joint=shared[0] if shared else None, value=str(exc)) from exc
     kept = list(reduced.names)[1:]
     if isinstance(joints, Sequence) and list(joints) != kept:
         raise ModelError(f"{label}: joints={list(joints)} are not in the model's order; q follows the model's order, "

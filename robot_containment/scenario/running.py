@@ -10,6 +10,7 @@ showing a viewer are theirs.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from collections.abc import Callable
@@ -79,9 +80,13 @@ def run_scenario(
         RobotContainmentError: Any of the package's errors (bad scenario content, divergence, ...).
         AccuracyError: With `strict`, an inaccurate run.
     """
+    effective = dataclasses.replace(
+        scenario, **{k: v for k, v in (("duration", duration), ("dt", dt), ("control_period", control_period))
+                     if v is not None})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        team = team if team is not None else scenario.build_team()
+        # built with the effective step and period: default gains and the sampled check use them
+        team = team if team is not None else effective.build_team()
         start = time.perf_counter()
         result = simulate(
             team,

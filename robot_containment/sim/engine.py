@@ -150,7 +150,8 @@ class TeamEngine:
                   "edot": m}
         arrays = {name: np.zeros((rows, widths[name])) if name in widths else np.zeros(rows) for name in LOG_NAMES}
         return RobotLog(name=member.name, role=member.role, torque_limit=ctrl.torque_limit.copy(),
-                        lower_limit=robot.lower_limits, upper_limit=robot.upper_limits, **arrays)
+                        lower_limit=robot.lower_limits, upper_limit=robot.upper_limits,
+                        joint_names=tuple(robot.joint_names), **arrays)
 
     def _member_spec(self, k: int, member: Any) -> dict[str, Any]:
         team, plant, ref = self.team, self.plants[k], self.references[k]

@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from ..analysis.storage import accuracy
-from ..errors import AccuracyWarning, ConfigurationError
+from ..analysis.summary import LIMIT_TOLERANCE
+from ..errors import AccuracyWarning, ConfigurationError, JointLimitWarning
 from .engine import MODE_CONTINUOUS, MODE_HOLD, TeamEngine
 from .integrators import Integrator, make_integrator
 from .result import Result, RobotLog
@@ -203,7 +204,21 @@ def simulate(
     if verdict.applicable and not verdict.ok:
         warnings.warn(AccuracyWarning(verdict.message(dt, control_period is not None), value=verdict.relative,
                                       suggested_dt=verdict.suggested_dt), stacklevel=2)
+    _warn_limit_violations(result)
     return result
+
+
+def _warn_limit_violations(result: Result) -> None:
+    """A `JointLimitWarning` per robot whose joints went more than LIMIT_TOLERANCE past their URDF limits."""
+    for log in result.robots:
+        excess = np.maximum(np.maximum(log.lower_limit - log.q.min(axis=0), log.q.max(axis=0) - log.upper_limit), 0.0)
+        if excess.max() > LIMIT_TOLERANCE:
+            j = int(np.argmax(excess))
+            joint = log.joint_names[j] if log.joint_names else f"#{j + 1}"
+            warnings.warn(JointLimitWarning(
+                f"robot '{log.name}': joint '{joint}' went {excess[j]:.3g} rad past its URDF limit during the run (no "
+                "limit guard, or gains too fast for the step: see DiscreteTimeWarning)", robot=log.name, joint=joint,
+                value=float(excess[j])), stacklevel=3)
 
 
 __all__ = ["Result", "RobotLog", "simulate"]

@@ -34,6 +34,7 @@ class RobotLog:
     limit_active: np.ndarray  # -1 / 0 / +1 per joint: the limit guard's rows
     storage_jump: np.ndarray  # V jump at a limit-guard switch
     status: np.ndarray  # kernel status bits
+    joint_names: tuple[str, ...] = ()  # the joints, in the order of q
 
     @property
     def storage(self) -> np.ndarray:
