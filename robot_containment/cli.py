@@ -464,19 +464,23 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
         print(f"  containment{f' of {name}' if name else ''}: hull distance final {c['hull_distance_final']:.3e} m, "
               f"within 1 mm from {c['within_1mm_of_hull_from_s']} s")
     s = summary["storage_function"]
-    relative = s.get("balance_residual_relative")
     print(f"  storage function: V0 {s['V0']:.4f}, V final {s['V_final']:.4f}, max increase {s['max_increase']:.2e}, "
-          f"balance residual max {s['balance_residual_max']:.2e}"
-          + (f" ({relative:.2e} of V0)" if isinstance(relative, (int, float)) else ""))
+          f"balance residual max {s['balance_residual_max']:.2e}")
     accuracy = summary.get("accuracy")
     if isinstance(accuracy, dict) and {"ok", "relative", "tolerance"} <= set(accuracy):
-        if accuracy["ok"]:
-            print(f"  accuracy: the balance holds ({accuracy['relative']:.2e} of V0, tolerance {accuracy['tolerance']:g})")
+        damped = accuracy.get("damped_fraction") or 0.0
+        without = f", leaving out the {100 * damped:.1f} % of the run damped near singularities" if damped else ""
+        if not accuracy.get("applicable", True):
+            print(f"  accuracy: not checked ({accuracy.get('note', '')}); balance residual {accuracy['relative']:.2e} "
+                  "of V0")
+        elif accuracy["ok"]:
+            print(f"  accuracy: the balance holds ({accuracy['relative']:.2e} of V0{without}, tolerance "
+                  f"{accuracy['tolerance']:g})")
         else:
             advice = (f"; rerun with dt <= {accuracy['suggested_dt']:.2g} s" if accuracy.get("suggested_dt")
                       else "; rerun with a smaller dt")
-            print(f"  accuracy: INACCURATE run, balance residual {accuracy['relative']:.2e} of V0 > tolerance "
-                  f"{accuracy['tolerance']:g}{advice}")
+            print(f"  accuracy: INACCURATE run, balance residual {accuracy['relative']:.2e} of V0{without} > "
+                  f"tolerance {accuracy['tolerance']:g}{advice}")
     elif accuracy is not None:
         print(f"  accuracy: {one_line(accuracy)}")
     print(f"written to {out}")

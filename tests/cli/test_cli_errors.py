@@ -329,11 +329,17 @@ def test_summary_prints_the_accuracy_entries_when_present(capsys, tmp_path):
                             "suggested_dt": 0.0002, "time_of_max": 1.0, "damped_fraction": 0.0}}
     cli._print_summary(summary, tmp_path)
     out = capsys.readouterr().out
-    assert "balance residual max 2.00e-03 (2.00e-03 of V0)" in out
+    assert "balance residual max 2.00e-03" in out
     assert "accuracy: INACCURATE run, balance residual 2.00e-03 of V0 > tolerance 0.001; rerun with dt <= 0.0002 s" in out
     summary["accuracy"].update(ok=True, relative=2e-5, suggested_dt=None)
     cli._print_summary(summary, tmp_path)
     assert "accuracy: the balance holds (2.00e-05 of V0, tolerance 0.001)" in capsys.readouterr().out
+    summary["accuracy"].update(damped_fraction=0.25)
+    cli._print_summary(summary, tmp_path)
+    assert "leaving out the 25.0 % of the run damped near singularities" in capsys.readouterr().out
+    summary["accuracy"].update(applicable=False, note="the plants of ['F'] differ from their controllers' models")
+    cli._print_summary(summary, tmp_path)
+    assert "accuracy: not checked (the plants of ['F'] differ" in capsys.readouterr().out
 
 
 def test_list_and_help_exit_cleanly(capsys):
