@@ -464,19 +464,23 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
         print(f"  containment{f' of {name}' if name else ''}: hull distance final {c['hull_distance_final']:.3e} m, "
               f"within 1 mm from {c['within_1mm_of_hull_from_s']} s")
     s = summary["storage_function"]
-    relative = s.get("balance_residual_relative")
     print(f"  storage function: V0 {s['V0']:.4f}, V final {s['V_final']:.4f}, max increase {s['max_increase']:.2e}, "
-          f"balance residual max {s['balance_residual_max']:.2e}"
-          + (f" ({relative:.2e} of V0)" if isinstance(relative, (int, float)) else ""))
+          f"balance residual max {s['balance_residual_max']:.2e}")
     accuracy = summary.get("accuracy")
     if isinstance(accuracy, dict) and {"ok", "relative", "tolerance"} <= set(accuracy):
-        if accuracy["ok"]:
-            print(f"  accuracy: the balance holds ({accuracy['relative']:.2e} of V0, tolerance {accuracy['tolerance']:g})")
+        damped = accuracy.get("damped_fraction") or 0.0
+        without = f", leaving out the {100 * damped:.1f} % of the run damped near singularities" if damped else ""
+        if not accuracy.get("applicable", True):
+            print(f"  accuracy: not checked ({accuracy.get('note', '')}); balance residual {accuracy['relative']:.2e} "
+                  "of V0")
+        elif accuracy["ok"]:
+            print(f"  accuracy: the balance holds ({accuracy['relative']:.2e} of V0{without}, tolerance "
+                  f"{accuracy['tolerance']:g})")
         else:
             advice = (f"; rerun with dt <= {accuracy['suggested_dt']:.2g} s" if accuracy.get("suggested_dt")
                       else "; rerun with a smaller dt")
-            print(f"  accuracy: INACCURATE run, balance residual {accuracy['relative']:.2e} of V0 > tolerance "
-                  f"{accuracy['tolerance']:g}{advice}")
+            print(f"  accuracy: INACCURATE run, balance residual {accuracy['relative']:.2e} of V0{without} > "
+                  f"tolerance {accuracy['tolerance']:g}{advice}")
     elif accuracy is not None:
         print(f"  accuracy: {one_line(accuracy)}")
     print(f"written to {out}")
@@ -536,7 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="a shipped scenario name (see 'list') or a path to a .toml file")
     run.add_argument("--duration", type=_number("--duration", " [s]", "5"), help="[s] override the scenario's duration")
     run.add_argument("--dt", type=_number("--dt", " [s]", "0.001"), help="[s] override the integration step")
-    run.add_argument("--integrator", choices=["rk4", "euler"], help="override the integrator")
+    run.add_argument("--integrator", choices=["rk4", "heun", "euler"], help="override the integrator")
     run.add_argument("--control-period", type=_number("--control-period", " [s]", "0.005"),
                      help="[s] sample-and-hold control at this period (a multiple of dt)")
     run.add_argument("--log-every", type=_count("--log-every", "10"), default=1,
@@ -559,6 +563,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
     lister = sub.add_parser("list", help="list the shipped scenarios")
     lister.set_defaults(handler=_list)
+    from .study.cli import add_parser as add_study_parser
+
+    add_study_parser(sub)
     return parser
 
 
@@ -582,7 +589,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `robot-containment list | head -1`
         sys.stderr.close()
         return 128 + signal.SIGPIPE
-    except Exception as exc:  # noqa: BLE001 -- the last resort: one line, not a traceback
+    except Exception as exc:
         return _report(args, f"internal error (a bug in robot-containment, please report it): {type(exc).__name__}: "
                              f"{one_line(exc)}" + ("" if args.debug else "; rerun with --debug for the traceback"),
                        EXIT_BUG)

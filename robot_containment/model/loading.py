@@ -282,7 +282,7 @@ def _build_model(xml: str, label: str, free_flyer: bool) -> pin.Model:
         try:
             model = (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer(), ROOT_JOINT) if free_flyer
                      else pin.buildModelFromXML(xml))
-        except Exception as exc:  # noqa: BLE001 - any parser failure becomes a ModelError (ValueError, RuntimeError)
+        except Exception as exc:
             failure = exc
     text = captured[0] if captured else ""
     reason = _urdfdom_reason(text)
@@ -303,7 +303,7 @@ def _load_rotor_parameters(model: pin.Model, srdf: Path, label: str) -> None:
     with _stderr_captured() as captured:
         try:
             pin.loadRotorParameters(model, str(srdf), False)
-        except Exception as exc:  # noqa: BLE001 - any SRDF failure becomes a ModelError
+        except Exception as exc:
             failure = exc
     if failure is not None:
         reason = _urdfdom_reason(captured[0]) if captured else ""
@@ -386,7 +386,7 @@ def _build_visual(model: pin.Model, xml: str, label: str, base_dir: Path,
     with _stderr_captured() as captured:
         try:
             visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
-        except Exception as exc:  # noqa: BLE001 - any mesh-loading failure becomes a MeshNotFoundError
+        except Exception as exc:
             failure = exc
     if failure is not None:
         reason = _urdfdom_reason(captured[0]) if captured else ""
@@ -445,12 +445,20 @@ def _reduce(model: pin.Model, visual: pin.GeometryModel | None, selection: Joint
     `locked_configuration`; check that `joints=[...]` was given in the model's order."""
     q_ref = _locked_positions(model, selection, locked_configuration, label)
     ids = [model.getJointId(j) for j in selection.locked]
-    if not ids:
-        reduced, reduced_visual = model, visual
-    elif visual is None:
-        reduced, reduced_visual = pin.buildReducedModel(model, ids, q_ref), None
-    else:
-        reduced, (reduced_visual,) = pin.buildReducedModel(model, [visual], ids, q_ref)
+    try:
+        if not ids:
+            reduced, reduced_visual = model, visual
+        elif visual is None:
+            reduced, reduced_visual = pin.buildReducedModel(model, ids, q_ref), None
+        else:
+            reduced, (reduced_visual,) = pin.buildReducedModel(model, [visual], ids, q_ref)
+    except ValueError as exc:  # Pinocchio: "Several frames match the filter" when a joint and a link share a name
+        names = [f.name for f in model.frames]
+        shared = sorted({n for n in names if names.count(n) > 1})
+        raise ModelError(
+            f"{label}: Pinocchio cannot lock {list(selection.locked)} in this model ({exc}); frames {shared} are named "
+            "twice (a joint and a link of the same name): rename one of them in the URDF",
+            joint=shared[0] if shared else None, value=str(exc)) from exc
     kept = list(reduced.names)[1:]
     if isinstance(joints, Sequence) and list(joints) != kept:
         raise ModelError(f"{label}: joints={list(joints)} are not in the model's order; q follows the model's order, "
@@ -551,7 +559,7 @@ def _load_with_loader(robot: ExampleRobot, joints, locked_joints, locked_configu
     with _stderr_captured() as captured:
         try:
             wrapper = robot.loader().robot
-        except Exception as exc:  # noqa: BLE001 - erd raises ValueError, OSError or ImportError by robot
+        except Exception as exc:
             failure: Exception | None = exc
         else:
             failure = None

@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from ..analysis.storage import accuracy
-from ..errors import AccuracyWarning, ConfigurationError
+from ..analysis.summary import LIMIT_TOLERANCE
+from ..errors import AccuracyWarning, ConfigurationError, JointLimitWarning
 from .engine import MODE_CONTINUOUS, MODE_HOLD, TeamEngine
 from .integrators import Integrator, make_integrator
 from .result import Result, RobotLog
@@ -53,6 +54,13 @@ def available_memory() -> int:
     return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
+def _size(count: float) -> str:
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20)):
+        if count >= scale:
+            return f"{count / scale:.1f} {unit}"
+    return f"{count / 1024:.1f} KiB"
+
+
 def log_bytes(team: Any, rows: int) -> int:
     """Bytes of the logs of `rows` rows for the team."""
     per_row = 0
@@ -66,7 +74,7 @@ def simulate(
     team: Any,
     duration: float,
     dt: float = 1e-3,
-    integrator: "str | Integrator" = "rk4",
+    integrator: str | Integrator = "rk4",
     control_period: float | None = None,
     *,
     log_every: int = 1,
@@ -131,9 +139,9 @@ def simulate(
     needed, available = log_bytes(team, rows), available_memory()
     if needed > MEMORY_FRACTION * available:
         raise ConfigurationError(
-            f"the log of {rows} steps needs {needed / 2**30:.1f} GiB, more than half the {available / 2**30:.1f} GiB "
-            f"available; log fewer steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} "
-            "or more), a larger dt or a shorter duration", key="log_every", value=needed)
+            f"the log of {rows} steps needs {_size(needed)}, more than half the {_size(available)} available; log fewer "
+            f"steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} or more), a larger dt "
+            "or a shorter duration", key="log_every", value=needed)
     if plant not in ("pinocchio", "mujoco"):
         raise ConfigurationError(f"plant = {plant!r}; use 'pinocchio' or 'mujoco'", key="plant", value=plant)
     if plant == "mujoco":
@@ -155,6 +163,11 @@ def simulate(
                     neighbours={f: tuple(n) for f, n in team.neighbours.items()})
     weights = {f.name: np.zeros((rows, len(team.neighbours[f.name]))) for f in team.followers}
     result.weights = weights
+    unlike = [m.name for m, p in zip(team.members, engine.plants) if not p.matches(m.robot.model)]
+    if unlike:
+        result.balance_exact = False
+        result.balance_note = (f"the plants of {unlike} differ from their controllers' models (or have friction): the "
+                               "storage balance (15) measures the model error, not the integration")
     stages, nodes = method.stages, method.c
     report_every = max(1, steps // 100)
     row = 0
@@ -188,10 +201,24 @@ def simulate(
         advance(t + dt, dt)
     result.wall_time_s = time.perf_counter() - start
     verdict = accuracy(result)
-    if not verdict.ok:
+    if verdict.applicable and not verdict.ok:
         warnings.warn(AccuracyWarning(verdict.message(dt, control_period is not None), value=verdict.relative,
                                       suggested_dt=verdict.suggested_dt), stacklevel=2)
+    _warn_limit_violations(result)
     return result
+
+
+def _warn_limit_violations(result: Result) -> None:
+    """A `JointLimitWarning` per robot whose joints went more than LIMIT_TOLERANCE past their URDF limits."""
+    for log in result.robots:
+        excess = np.maximum(np.maximum(log.lower_limit - log.q.min(axis=0), log.q.max(axis=0) - log.upper_limit), 0.0)
+        if excess.max() > LIMIT_TOLERANCE:
+            j = int(np.argmax(excess))
+            joint = log.joint_names[j] if log.joint_names else f"#{j + 1}"
+            warnings.warn(JointLimitWarning(
+                f"robot '{log.name}': joint '{joint}' went {excess[j]:.3g} rad past its URDF limit during the run (no "
+                "limit guard, or gains too fast for the step: see DiscreteTimeWarning)", robot=log.name, joint=joint,
+                value=float(excess[j])), stacklevel=3)
 
 
 __all__ = ["Result", "RobotLog", "simulate"]

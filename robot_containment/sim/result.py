@@ -34,6 +34,7 @@ class RobotLog:
     limit_active: np.ndarray  # -1 / 0 / +1 per joint: the limit guard's rows
     storage_jump: np.ndarray  # V jump at a limit-guard switch
     status: np.ndarray  # kernel status bits
+    joint_names: tuple[str, ...] = ()  # the joints, in the order of q
 
     @property
     def storage(self) -> np.ndarray:
@@ -55,7 +56,8 @@ class Result:
     neighbours: dict[str, tuple[str, ...]] = field(default_factory=dict)  # follower -> neighbour names
     log_every: int = 1
     order: int = 1  # the integrator's order of accuracy
-    balance_exact: bool = True  # False when the plants integrate themselves (the balance is an estimate)
+    balance_exact: bool = True  # False when (15) does not hold exactly: a plant unlike the model, self-integrating plants
+    balance_note: str = ""  # why, when not exact
 
     @property
     def V(self) -> np.ndarray:
