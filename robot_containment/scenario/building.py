@@ -70,7 +70,8 @@ def build_team(spec: ScenarioSpec, path: Path) -> Team:
     """
     ctx = Context(path)
     period = spec.control_period if spec.control_period is not None else spec.dt
-    leaders, followers = [], []
+    leaders: list[Leader] = []
+    followers: list[Follower] = []
     names = [r.name for r in spec.robots]
     built: list[tuple[RobotSpec, Any]] = []
     for robot_spec in spec.robots:
@@ -82,14 +83,15 @@ def build_team(spec: ScenarioSpec, path: Path) -> Team:
         return Team(leaders, followers, leader_acceleration=spec.leader_acceleration,
                     acceleration_cutoff=spec.acceleration_cutoff, control_period=spec.control_period)
     except RobotContainmentError as exc:
-        robot_spec = next((r for r in spec.robots if r.name == exc.robot), None)
-        if robot_spec is None:
+        culprit = next((r for r in spec.robots if r.name == exc.robot), None)
+        if culprit is None:
             key = next((r.key for r in spec.robots if r.role == "follower"), "leaders")
             raise ctx.error(key, str(exc), exc.value) from exc
-        key = exc.key
-        if key == "neighbours" and "neighbours" not in robot_spec.raw:
-            key = "weights"  # [follower] with weights over the leaders
-        raise _located(ctx, robot_spec, exc, robot_spec.where(key) if key in ROBOT_KEYS else robot_spec.key) from exc
+        option = exc.key
+        if option == "neighbours" and "neighbours" not in culprit.raw:
+            option = "weights"  # [follower] with weights over the leaders
+        where = culprit.where(option) if option in ROBOT_KEYS else culprit.key
+        raise _located(ctx, culprit, exc, where) from exc
 
 
 ROBOT_KEYS = LEADER_KEYS | FOLLOWER_KEYS
