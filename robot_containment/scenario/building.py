@@ -1,8 +1,12 @@
 """From a checked scenario spec to a `Team`: robots, controllers, references, weights, plants.
 
-Every error names the file and the key (`Context.error`); errors of the package raised while
-building (a model that does not load, a gain the controller refuses) are re-raised with the
-robot's key in front.
+`schema.py` has checked every type and range; this module checks what needs the models: the
+lengths of per-joint and per-task-axis lists, q0 inside the URDF limits, task points of the task's
+dimension, sub-task sizes and frames, one task dimension for the whole team, package_dirs that
+exist. Errors of the package raised while building (a model the loader refuses, a gain the
+controller refuses, a graph the team refuses) are re-raised as `ScenarioError` with the file and
+the scenario key in front: the key the error names (e.g. `follower.locked_joints`), else the
+model's source (`follower.urdf`) or the robot's table.
 """
 
 from __future__ import annotations

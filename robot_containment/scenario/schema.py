@@ -240,6 +240,9 @@ class Context:
                          angles: bool = False) -> float | list[float]:
         if isinstance(value, list):
             return self.vector(value, key, positive=positive, non_negative=non_negative, angles=angles)
+        if isinstance(value, bool) or not isinstance(value, (int, float, str) if angles else (int, float)):
+            what = "an angle or a list of angles (one per entry)" if angles else "a number or a list of numbers (one per entry)"
+            raise self.error(key, f"expected {what}, got {show(value)}", value)
         if angles:
             return self.angle(value, key)
         return self.number(value, key, positive=positive, non_negative=non_negative)
