@@ -72,11 +72,12 @@ class SingularityPolicy:
     max_damping: float = 0.05  # [m]
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.threshold, (int, float)) and math.isfinite(self.threshold) and self.threshold > 0):
-            raise ConfigurationError(f"SingularityPolicy: threshold = {self.threshold!r} must be > 0", key="threshold",
-                                     value=self.threshold)
-        if not (isinstance(self.max_damping, (int, float)) and math.isfinite(self.max_damping) and self.max_damping >= 0):
-            raise ConfigurationError(f"SingularityPolicy: max_damping = {self.max_damping!r} must be >= 0",
+        if not (isinstance(self.threshold, (int, float)) and math.isfinite(self.threshold) and 0 < self.threshold <= 1e6):
+            raise ConfigurationError(f"SingularityPolicy: threshold = {self.threshold!r} must be in (0, 1e6] [m^eps]",
+                                     key="threshold", value=self.threshold)
+        if not (isinstance(self.max_damping, (int, float)) and math.isfinite(self.max_damping)
+                and 0 <= self.max_damping <= 1e3):
+            raise ConfigurationError(f"SingularityPolicy: max_damping = {self.max_damping!r} must be in [0, 1e3] [m]",
                                      key="max_damping", value=self.max_damping)
 
 
@@ -97,9 +98,9 @@ class JointLimitGuard:
     def __post_init__(self) -> None:
         for label in ("margin", "max_margin", "gain"):
             value = getattr(self, label)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigurationError(f"JointLimitGuard: {label} = {value!r} must be a positive number", key=label,
-                                         value=value)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value <= 1e6):
+                raise ConfigurationError(f"JointLimitGuard: {label} = {value!r} must be a positive number up to 1e6",
+                                         key=label, value=value)
         if self.margin >= 0.5:
             raise ConfigurationError(f"JointLimitGuard: margin = {self.margin} must be below 0.5 of the range",
                                      key="margin", value=self.margin)

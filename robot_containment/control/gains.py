@@ -37,6 +37,7 @@ from ..errors import ConfigurationError
 DEFAULT_BANDWIDTH = 20.0  # [1/s] omega_max of the default gains
 DEFAULT_SAMPLED_MARGIN = 0.2  # rho: T lambda_max of the default gains
 DISCRETE_WARNING = 1.0  # T lambda_max above which the sampled phi-mode is no longer monotone (2: unstable)
+LARGEST_GAIN = 1e12  # no gain of a physical arm comes near this; beyond it the checks' arithmetic overflows
 
 
 def per_entry(value: Any, size: int, name: str, what: str) -> np.ndarray:
@@ -57,6 +58,9 @@ def per_entry(value: Any, size: int, name: str, what: str) -> np.ndarray:
                                  key=name, value=value)
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ConfigurationError(f"{name} = {arr} must be positive and finite (Section IV)", key=name, value=value)
+    if np.any(arr > LARGEST_GAIN):
+        raise ConfigurationError(f"{name} = {arr} is beyond {LARGEST_GAIN:g}; give a value in SI units that an arm can "
+                                 "use", key=name, value=value)
     return arr
 
 

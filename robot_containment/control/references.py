@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import ConfigurationError, StateError
 
 Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
+MIN_SEGMENT = 1e-6  # [s] the shortest minimum-jerk segment (its acceleration scales with 1 / T^2)
 
 
 def _vector(value: Any, name: str, size: int | None = None) -> np.ndarray:
@@ -120,8 +121,9 @@ class MinimumJerk(Reference):
         self.times = _vector(times, "minimum-jerk times [s]")
         if self.points.ndim != 2 or len(self.points) != len(self.times) or len(self.times) < 2:
             raise ConfigurationError("minimum-jerk reference needs >= 2 waypoints and one time per waypoint")
-        if np.any(np.diff(self.times) <= 0):
-            raise ConfigurationError(f"minimum-jerk times {self.times} must increase strictly")
+        if np.any(np.abs(self.times) > 1e12) or np.any(np.diff(self.times) < MIN_SEGMENT):
+            raise ConfigurationError(f"minimum-jerk times {self.times} must increase by at least {MIN_SEGMENT:g} s per "
+                                     "segment and stay within +-1e12 s", key="times", value=self.times.tolist())
         self.dim = self.points.shape[1]
 
     def sample(self, t: float) -> Sample:

@@ -117,6 +117,9 @@ def simulate(
     """
     dt = _positive(dt, "dt")
     duration = _positive(duration, "duration")
+    if not duration / dt < 1e12:
+        raise ConfigurationError(f"duration / dt = {duration / dt:g} steps is beyond 1e12; give a larger dt or a shorter "
+                                 "duration", key="duration", value=duration)
     steps = int(round(duration / dt))
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
         raise ConfigurationError(f"duration {duration} s is not a whole number of steps dt = {dt} s; adjust one",

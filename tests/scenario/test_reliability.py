@@ -4,8 +4,8 @@ Every reproduction is a TOML file in tmp_path; the oracle is the loader's contra
 `ScenarioError` whose message is one line "<file>: <key>: <what is wrong and the fix>", with the
 key the dotted path of the bad value. Two systematic tests walk a scenario that uses every key
 (`RICH`): a value of the wrong type at any place, and an unknown key in any table, must be named
-by their own path. Strict xfail tests at the end reproduce holes of other modules (controller,
-team weights, simulation) that the scenario loader now keeps away from them.
+by their own path. Tests at the end give the same absurd values to the Python API (controller,
+team weights, simulation), which refuses them with its own errors too.
 """
 
 from __future__ import annotations
@@ -624,7 +624,7 @@ def test_load_scenario_of_a_number() -> None:
         load_scenario(5)  # type: ignore[arg-type]
 
 
-# ------------------------------------------------------------------ holes of other modules (strict xfail)
+# ------------------------------------------------------------------ the same values through the Python API
 def _robot() -> Any:
     from robot_containment.model.robot import Robot
 
@@ -639,22 +639,16 @@ def _controller(**kwargs: Any) -> Any:
         return Controller(_robot(), **kwargs)
 
 
-@pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
-                   reason="control/gains.py _fastest_rate: eig of M^-1 D with sigma = 1e308 (inf) raises LinAlgError")
 def test_controller_refuses_a_huge_sigma_with_its_own_error() -> None:
     with pytest.raises(ConfigurationError):
         _controller(sigma=1e308)
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeWarning,
-                   reason="control/gains.py sampled_stability: J^T diag(lam) J overflows for lam = 1e308")
 def test_controller_refuses_a_huge_lambda_with_its_own_error() -> None:
     with pytest.raises(ConfigurationError):
         _controller(lam=1e308)
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeWarning,
-                   reason="control/controller.py _constants: limit_guard.gain * sigma overflows (gain = 1e308)")
 def test_controller_refuses_a_huge_guard_gain_with_its_own_error() -> None:
     from robot_containment.control.controller import JointLimitGuard
 
@@ -662,8 +656,6 @@ def test_controller_refuses_a_huge_guard_gain_with_its_own_error() -> None:
         _controller(limit_guard=JointLimitGuard(gain=1e308), sigma=10.0)
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="control/controller.py _constants: SingularityPolicy threshold**2 overflows a Python float")
 def test_controller_refuses_a_huge_singularity_threshold_with_its_own_error() -> None:
     from robot_containment.control.controller import SingularityPolicy
 
@@ -671,8 +663,6 @@ def test_controller_refuses_a_huge_singularity_threshold_with_its_own_error() ->
         _controller(singularity=SingularityPolicy(threshold=1e308))
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeWarning,
-                   reason="team/weights.py BlendedWeights -> MinimumJerk: np.diff([-1e308, 1e308]) overflows")
 def test_blended_weights_refuse_times_whose_difference_overflows() -> None:
     from robot_containment.team.weights import BlendedWeights
 
@@ -682,8 +672,6 @@ def test_blended_weights_refuse_times_whose_difference_overflows() -> None:
             BlendedWeights([1.0, 0.0], [0.0, 1.0], -1e308, 1e308)
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeWarning,
-                   reason="control/references.py MinimumJerk.sample: T**2 underflows to 0 for T = 1e-300 s")
 def test_a_minimum_jerk_step_too_short_to_sample_is_refused() -> None:
     from robot_containment.control.references import MinimumJerk
 
@@ -693,8 +681,6 @@ def test_a_minimum_jerk_step_too_short_to_sample_is_refused() -> None:
             MinimumJerk([[0.0], [1.0]], [0.0, 1e-300]).sample(0.5e-300)
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="sim/loop.py simulate: int(round(duration / dt)) of inf (duration 1e308, dt 1e-10)")
 def test_simulate_refuses_a_step_count_that_overflows() -> None:
     from robot_containment.sim.loop import simulate
 
@@ -706,7 +692,7 @@ def test_simulate_refuses_a_step_count_that_overflows() -> None:
 
 
 def test_the_scenario_keeps_those_values_away_from_the_controller(tmp_path: Path) -> None:
-    """What the xfail tests above reproduce cannot be reached from a scenario file."""
+    """The values refused by the Python API above are refused by the scenario too, naming the key."""
     for line, key in [("sigma = 1e308", "follower.sigma"), ("lam = 1e308", "follower.lam"),
                       ("limit_guard = { gain = 1e308 }", "follower.limit_guard.gain"),
                       ("singularity = { threshold = 1e308 }", "follower.singularity.threshold"),
