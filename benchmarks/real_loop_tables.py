@@ -45,7 +45,7 @@ def run(name: str, acceleration: str = "model", rate_limit: float | None = None)
 
 
 def main() -> None:
-    print(f"| scenario | leader accelerations | follower spike (max abs tau_cmd, first 20 ms) [N m] | "
+    print("| scenario | leader accelerations | follower spike (max abs tau_cmd, first 20 ms) [N m] | "
           + " | ".join(f"abs(e_F) at {t:g} s [m]" for t in TIMES) + " |")
     print("|---|---|---|" + "---|" * len(TIMES))
     for name in ("paper-sim", "paper-experiment"):
