@@ -19,6 +19,7 @@ is the compiled `TaskMapKernel` that the law also runs.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -116,7 +117,7 @@ class TaskMap:
                     )
 
     # ------------------------------------------------------------ kernel
-    def kernel_spec(self, data: pin.Data) -> dict:
+    def kernel_spec(self, data: pin.Data) -> dict[str, Any]:
         """The buffers of `data` the compiled task map reads (see control/kernel/binding.py)."""
         return {
             "frames": len(self.frames),

@@ -273,7 +273,7 @@ class TeamEngine:
                 self.held_cmd[k][:], self.held_applied[k][:] = cmd, applied
         self.evaluate(0, t, MODE_HOLD)
 
-    def _iterate_cycle(self, b: int, abas: list, mode: int, t: float) -> None:
+    def _iterate_cycle(self, b: int, abas: list[tuple[Callable[..., Any], tuple[Any, ...]]], mode: int, t: float) -> None:
         st = self.stepper
         for _ in range(CYCLE_ITERATIONS):
             if st.cycle(b) <= CYCLE_TOLERANCE:
