@@ -11,6 +11,7 @@ with ``-W`` a new module without a page fails the build.
 
 from __future__ import annotations
 
+import os
 import pkgutil
 import re
 import sys
@@ -21,7 +22,11 @@ from sphinx.util import logging
 
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
-try:  # the installed package (`pip install -e '.[docs]'` builds the compiled kernel in place)
+# Document the installed package: a plain `pip install .` leaves no compiled kernel in the
+# checkout, so the sources in the working folder (first on sys.path under `python -m sphinx`)
+# must not shadow it; an editable install maps the package to the checkout anyway.
+sys.path[:] = [p for p in sys.path if Path(p or os.getcwd()).resolve() != ROOT]
+try:
     import robot_containment  # noqa: F401
 except ImportError:  # not installed: the checkout's sources (autodoc then reports what fails to import)
     sys.path.insert(0, str(ROOT))
