@@ -1,5 +1,7 @@
 """Run a scenario end to end: build its team, simulate, summarise (no files, no viewer).
 
+Example::
+
     scenario = load_scenario("paper-sim")
     outcome = run_scenario(scenario, duration=2.0)
     outcome.summary["storage_function"], outcome.result.t
@@ -80,9 +82,9 @@ def run_scenario(
         RobotContainmentError: Any of the package's errors (bad scenario content, divergence, ...).
         AccuracyError: With `strict`, an inaccurate run.
     """
-    effective = dataclasses.replace(
-        scenario, **{k: v for k, v in (("duration", duration), ("dt", dt), ("control_period", control_period))
-                     if v is not None})
+    overrides: dict[str, Any] = {k: v for k, v in (("duration", duration), ("dt", dt), ("control_period", control_period))
+                                 if v is not None}
+    effective = dataclasses.replace(scenario, **overrides)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         # built with the effective step and period: default gains and the sampled check use them

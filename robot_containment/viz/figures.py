@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import mpl_toolkits.mplot3d  # type: ignore[import-untyped]  # noqa: F401  (registers the "3d" projection)
+import mpl_toolkits.mplot3d  # noqa: F401  (registers the "3d" projection)
 import numpy as np
 from matplotlib.figure import Figure
 

@@ -40,10 +40,10 @@ def test_main_refuses_a_bad_study_with_status_2_naming_the_key(tmp_path: Path, c
 
 
 def test_failed_points_give_status_1_and_their_message(tmp_path: Path, capsys) -> None:
-    path = write_study(tmp_path, '[overrides]\nduration = 0.05\n[grid]\ncontrol_period = [0.001, 0.0015]\n')
+    path = write_study(tmp_path, '[overrides]\nduration = 0.1\n[grid]\ndt = [0.001, 0.05]\n')  # dt = 0.05 s diverges at t = 0.1 s
     assert cli.main([str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--no-figures"]) == 1
     captured = capsys.readouterr()
-    assert "1 ok, 1 failed" in captured.out and "point 1 failed: ConfigurationError" in captured.err
+    assert "1 ok, 1 failed" in captured.out and "point 1 failed: DivergenceError" in captured.err
 
 
 def test_dry_run_lists_points_and_runs_nothing(tmp_path: Path, capsys) -> None:

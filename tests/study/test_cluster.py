@@ -46,14 +46,14 @@ def stored_points(out: Path) -> list[Path]:
 
 
 def test_two_worker_local_cluster_gives_the_serial_table_bit_for_bit(tmp_path: Path) -> None:
-    # 4 grid points (2 of them fail at run time: a control period that is not a multiple of dt) + 2 random plants
+    # 4 grid points (2 of them fail at run time: dt = 0.05 s diverges at t = 0.1 s) + 2 random plants
     path = write_study(tmp_path, """
         combine = "separate"
         [overrides]
         duration = 0.1
         [grid]
         "follower.sigma" = [0.5, 2.0]
-        control_period = [0.001, 0.0015]
+        dt = [0.001, 0.05]
         [draws]
         samples = 2
         seed = 3
@@ -68,8 +68,8 @@ def test_two_worker_local_cluster_gives_the_serial_table_bit_for_bit(tmp_path: P
     assert cluster.dashboard and cluster.dashboard.startswith("http://127.0.0.1:")
     assert len(serial.table) == len(cluster.table) == 6
     failed = serial.table[serial.table["status"] == "failed"]
-    assert list(failed["param:control_period"]) == [0.0015, 0.0015]
-    assert all("whole multiple of dt" in e for e in failed["error"]), list(failed["error"])
+    assert list(failed["param:dt"]) == [0.05, 0.05]
+    assert all("diverged" in e for e in failed["error"]), list(failed["error"])
     a, b = serial.table.drop(columns=["wall_time_s"]), cluster.table.drop(columns=["wall_time_s"])
     pd.testing.assert_frame_equal(a, b, check_exact=True)
     numbers = a.select_dtypes("number").columns

@@ -60,11 +60,11 @@ def test_foreign_point_file_is_refused_naming_it(tmp_path: Path) -> None:
 
 
 def test_failed_points_are_kept_and_retried_on_request(tmp_path: Path) -> None:
-    path = write_study(tmp_path, '[overrides]\nduration = 0.05\n[grid]\ncontrol_period = [0.001, 0.0015]\n')
+    path = write_study(tmp_path, '[overrides]\nduration = 0.1\n[grid]\ndt = [0.001, 0.05]\n')  # dt = 0.05 s diverges at t = 0.1 s
     out = tmp_path / "out"
     report = run_study(path, out, workers=0, figures=False)
     assert list(report.table["status"]) == ["ok", "failed"] and report.failed == 1
-    assert "ConfigurationError" in report.table["error"][1] and np.isnan(report.table["F.error_final"][1])
+    assert "DivergenceError" in report.table["error"][1] and np.isnan(report.table["F.error_final"][1])
     assert run_study(path, out, workers=0, figures=False).computed == 0
     assert run_study(path, out, workers=0, figures=False, retry_failed=True).computed == 1
 
