@@ -29,6 +29,7 @@ from ..analysis.summary import LIMIT_TOLERANCE
 from ..errors import AccuracyWarning, ConfigurationError, JointLimitWarning
 from .engine import MODE_CONTINUOUS, MODE_HOLD, TeamEngine
 from .integrators import Integrator, make_integrator
+from .recording import RunRecorder
 from .result import Result, RobotLog
 
 if TYPE_CHECKING:
@@ -150,6 +151,7 @@ def simulate(
             "or a shorter duration", key="log_every", value=needed)
     if plant not in ("pinocchio", "mujoco"):
         raise ConfigurationError(f"plant = {plant!r}; use 'pinocchio' or 'mujoco'", key="plant", value=plant)
+    start = time.perf_counter()
     if plant == "mujoco":
         if ratio is None:
             raise ConfigurationError("the MuJoCo plant needs sample-and-hold control: give a control period (e.g. dt)",
@@ -158,59 +160,53 @@ def simulate(
 
         result = simulate_stepping(team, mujoco_plants(team, dt), steps, dt, ratio, logged, sensor_noise=sensor_noise,
                                    control_delay=control_delay, progress=progress, on_step=on_step,
-                                   callback_every=callback_every)
-        return result
-    method = make_integrator(integrator)
-    engine = TeamEngine(team, rows, dt, method, control_period=control_period, sensor_noise=sensor_noise,
-                        control_delay=control_delay)
-    engine.initial_state()
-    result = Result(t=np.array(logged, dtype=float) * dt, robots=engine.logs, dt=dt, integrator=method.name,
-                    control_period=control_period, log_every=log_every, order=method.order,
-                    neighbours={f: tuple(n) for f, n in team.neighbours.items()})
-    weights = {f.name: np.zeros((rows, len(team.neighbours[f.name]))) for f in team.followers}
-    result.weights = weights
-    unlike = [m.name for m, p in zip(team.members, engine.plants) if not p.matches(m.robot.model)]
-    if unlike:
-        result.balance_exact = False
-        result.balance_note = (f"the plants of {unlike} differ from their controllers' models (or have friction): the "
-                               "storage balance (15) measures the model error, not the integration")
-    stages, nodes = method.stages, method.c
-    report_every = max(1, steps // 100)
-    row = 0
-    next_log = 0
-    start = time.perf_counter()
-    evaluate, advance = engine.evaluate, engine.advance
-    for k in range(steps + 1):
-        t = k * dt
-        held = ratio is not None
-        if ratio is None:
-            evaluate(0, t, MODE_CONTINUOUS)
-        elif k % ratio == 0:
-            engine.control_instant(t)
-        else:
-            evaluate(0, t, MODE_HOLD)
-        if k == next_log:
-            engine.log(row, held)
-            for name, w in weights.items():
-                w[row] = engine.weights[name][0]
-            if on_step is not None and k % callback_every == 0:
-                on_step(k, t, result)
-            row += 1
-            next_log = logged[row] if row < rows else -1
-        if progress is not None and (k % report_every == 0 or k == steps):
-            progress(k, steps)
-        if k == steps:
-            break
-        stage_mode = MODE_CONTINUOUS if ratio is None else MODE_HOLD
-        for s in range(1, stages):
-            evaluate(s, t + nodes[s] * dt, stage_mode)
-        advance(t + dt, dt)
+                                   callback_every=callback_every, log_every=log_every)
+    else:
+        result = _integrate(team, steps, dt, make_integrator(integrator), ratio, control_period, logged, log_every,
+                            sensor_noise, control_delay, progress, on_step, callback_every)
     result.wall_time_s = time.perf_counter() - start
     verdict = accuracy(result)
     if verdict.applicable and not verdict.ok:
         warnings.warn(AccuracyWarning(verdict.message(dt, control_period is not None), value=verdict.relative,
                                       suggested_dt=verdict.suggested_dt), stacklevel=2)
     _warn_limit_violations(result)
+    return result
+
+
+def _integrate(team: Team, steps: int, dt: float, method: Integrator, ratio: int | None, control_period: float | None,
+               logged: list[int], log_every: int, sensor_noise: dict[str, float] | None, control_delay: int,
+               progress: Callable[[int, int], None] | None, on_step: Callable[[int, float, Result], None] | None,
+               callback_every: int) -> Result:
+    """The loop of `simulate` with Pinocchio plants integrated by `method`."""
+    engine = TeamEngine(team, len(logged), dt, method, control_period=control_period, sensor_noise=sensor_noise,
+                        control_delay=control_delay)
+    engine.initial_state()
+    record = RunRecorder(engine, logged, steps, dt, progress=progress, on_step=on_step, callback_every=callback_every,
+                         integrator=method.name, control_period=control_period, log_every=log_every, order=method.order)
+    result = record.result
+    unlike = [m.name for m, p in zip(team.members, engine.plants) if not p.matches(m.robot.model)]
+    if unlike:
+        result.balance_exact = False
+        result.balance_note = (f"the plants of {unlike} differ from their controllers' models (or have friction): the "
+                               "storage balance (15) measures the model error, not the integration")
+    stages, nodes = method.stages, method.c
+    held = ratio is not None
+    stage_mode = MODE_HOLD if held else MODE_CONTINUOUS
+    evaluate, advance = engine.evaluate, engine.advance
+    for k in range(steps + 1):
+        t = k * dt
+        if ratio is None:
+            evaluate(0, t, MODE_CONTINUOUS)
+        elif k % ratio == 0:
+            engine.control_instant(t)
+        else:
+            evaluate(0, t, MODE_HOLD)
+        record(k, t, held)
+        if k == steps:
+            break
+        for s in range(1, stages):
+            evaluate(s, t + nodes[s] * dt, stage_mode)
+        advance(t + dt, dt)
     return result
 
 

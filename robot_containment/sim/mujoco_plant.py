@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike
 from ..errors import ConfigurationError, DivergenceError, ModelError, StateError
 from ..model.loading import example_robot, load_model, shipped_urdf_dir
 from ..model.robot import Robot, as_se3
+from .plant import Plant
 
 MOVABLE = ("revolute", "continuous", "prismatic")
 INTEGRATORS = ("rk4", "euler", "implicit", "implicitfast")
@@ -199,7 +200,7 @@ def _drop_static_inertia(root: ET.Element) -> None:
                 link.remove(inertial)
 
 
-class MujocoPlant:
+class MujocoPlant(Plant):
     """A MuJoCo simulation of one arm, in our model's joint order (module docstring).
 
     Args:

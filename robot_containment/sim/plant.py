@@ -26,10 +26,15 @@ COULOMB_VELOCITY = 1e-2  # [rad/s] v_c of the smooth Coulomb friction
 
 
 class Plant(ABC):
-    """A simulated robot of `dof` joints."""
+    """A simulated robot of `dof` joints: `PinocchioPlant` (an ODE the package's integrators step)
+    or `sim.mujoco_plant.MujocoPlant` (a simulator that steps itself)."""
 
     name: str
-    dof: int
+
+    @property
+    @abstractmethod
+    def dof(self) -> int:
+        """Number of joints."""
 
     @abstractmethod
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -68,11 +73,15 @@ class PinocchioPlant(Plant):
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self.name = name
-        self.dof = int(self.model.nv)
         self.viscous = _friction(viscous_friction, self.dof, name, "viscous_friction")
         self.coulomb = _friction(coulomb_friction, self.dof, name, "coulomb_friction")
         self.ddq = verify_live_aba(self.model, self.data)
         self.tau = np.zeros(self.dof)
+
+    @property
+    def dof(self) -> int:
+        """Number of joints (nv)."""
+        return int(self.model.nv)
 
     @classmethod
     def from_robot(cls, robot: Any, **kwargs: Any) -> PinocchioPlant:

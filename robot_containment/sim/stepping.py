@@ -11,14 +11,12 @@ reported, not used to flag the run).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from ..errors import ConfigurationError
 from .engine import MODE_HOLD, TeamEngine
+from .recording import RunRecorder
 from .result import Result
 
 if TYPE_CHECKING:
@@ -55,24 +53,18 @@ def simulate_stepping(team: Team, plants: Sequence[MujocoPlant], steps: int, dt:
                       *, sensor_noise: dict[str, float] | None = None, control_delay: int = 0,
                       progress: Callable[[int, int], None] | None = None,
                       on_step: Callable[[int, float, Result], None] | None = None, callback_every: int = 1,
-                      label: str = "mujoco") -> Result:
+                      log_every: int = 1, label: str = "mujoco") -> Result:
     """The loop of the module docstring over `steps` steps (see `sim.loop.simulate`)."""
-    rows = len(logged)
-    engine = TeamEngine(team, rows, dt, "euler", control_period=ratio * dt, sensor_noise=sensor_noise,
+    engine = TeamEngine(team, len(logged), dt, "euler", control_period=ratio * dt, sensor_noise=sensor_noise,
                         control_delay=control_delay)
     engine.initial_state()
     for plant, member in zip(plants, team.members):
         plant.reset(member.q0, member.qd0)
-    result = Result(t=np.array(logged, dtype=float) * dt, robots=engine.logs, dt=dt, integrator=label,
-                    control_period=ratio * dt, log_every=max(1, logged[1] - logged[0]) if rows > 1 else 1, order=1,
-                    neighbours={f: tuple(n) for f, n in team.neighbours.items()}, balance_exact=False,
-                    balance_note="the plants integrate themselves; W and D are rectangle-rule estimates")
-    weights = {f.name: np.zeros((rows, len(team.neighbours[f.name]))) for f in team.followers}
-    result.weights = weights
-    report_every = max(1, steps // 100)
-    row, next_log = 0, 0
+    record = RunRecorder(engine, logged, steps, dt, progress=progress, on_step=on_step, callback_every=callback_every,
+                         integrator=label, control_period=ratio * dt, log_every=log_every, order=1,
+                         balance_exact=False,
+                         balance_note="the plants integrate themselves; W and D are rectangle-rule estimates")
     offsets = engine.offsets
-    start = time.perf_counter()
     for k in range(steps + 1):
         t = k * dt
         for plant, member, offset in zip(plants, team.members, offsets):
@@ -83,21 +75,11 @@ def simulate_stepping(team: Team, plants: Sequence[MujocoPlant], steps: int, dt:
             engine.control_instant(t)
         else:
             engine.evaluate(0, t, MODE_HOLD)
-        if k == next_log:
-            engine.log(row, True)
-            for name, w in weights.items():
-                w[row] = engine.weights[name][0]
-            if on_step is not None and k % callback_every == 0:
-                on_step(k, t, result)
-            row += 1
-            next_log = logged[row] if row < rows else -1
-        if progress is not None and (k % report_every == 0 or k == steps):
-            progress(k, steps)
+        record(k, t, True)
         if k == steps:
             break
         for plant, torque in zip(plants, engine.held_applied):
             plant.set_torque(torque)
             plant.step(1)
         engine.advance(t + dt, dt)  # the storage integrals (the states are read from the plants)
-    result.wall_time_s = time.perf_counter() - start
-    return result
+    return record.result
