@@ -314,7 +314,7 @@ def cold_start(duration: float = 2.0) -> dict[str, float]:
 
     package = Path(robot_containment.__file__).parent
     out = HERE / "results" / "cold-start-run"
-    command = [sys.executable, "-m", "robot_containment.cli", "run", "paper-sim", "--no-plots", "--duration",
+    command = [sys.executable, "-P", "-m", "robot_containment.cli", "run", "paper-sim", "--no-plots", "--duration",
                str(duration), "--out", str(out)]
     times: dict[str, list[float]] = {"cold": [], "warm": []}
     for _ in range(2):

@@ -4,9 +4,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+# The tests exercise the installed package. After `pip install .` the compiled kernel exists
+# only in the installed copy, while `python -m pytest` puts the checkout first on sys.path: hide
+# the checkout's source tree then (an editable install builds the kernel in the tree, and the
+# tree is the installed package).
+if not list((ROOT / "robot_containment" / "control" / "kernel").glob("_kernel*.so")):
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != ROOT]
+    assert "robot_containment" not in sys.modules, "robot_containment was imported from the checkout before conftest"
+sys.path.insert(0, str(TESTS))
 
-from helpers import REPO, URDF_DIR  # noqa: F401  (re-exported for the tests)
+from helpers import REPO, URDF_DIR  # noqa: E402,F401  (re-exported for the tests)
 
 
 @pytest.fixture

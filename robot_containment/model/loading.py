@@ -337,14 +337,6 @@ def continuous_as_revolute_tree(root: ET.Element) -> tuple[ET.Element, list[str]
     return root, changed
 
 
-def continuous_as_revolute(xml: str) -> tuple[str, list[str]]:
-    """`continuous_as_revolute_tree` on URDF text: returns the new text and the joints changed."""
-    root, changed = continuous_as_revolute_tree(ET.fromstring(xml))
-    if not changed:
-        return xml, []
-    return ET.tostring(root, encoding="unicode"), changed
-
-
 # ---------------------------------------------------------------------- meshes
 def _mesh_search_dirs(package_dirs: Sequence[str | Path]) -> list[Path]:
     dirs = [Path(p) for p in package_dirs]

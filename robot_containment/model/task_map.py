@@ -58,7 +58,6 @@ class TaskMap:
         self.axis_index = tuple(AXIS_INDEX[a] for a in self.axes)
         self.parent_joints = tuple(int(model.frames[f].parentJoint) for f in self.frame_ids)
         self.offsets = np.array([np.array(model.frames[f].placement.translation) for f in self.frame_ids])
-        self.local_rotations = tuple(np.array(model.frames[f].placement.rotation) for f in self.frame_ids)
         self.support = np.zeros((len(names), model.nv))
         for k, joint in enumerate(self.parent_joints):
             for j in model.supports[joint][1:]:

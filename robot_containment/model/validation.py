@@ -55,7 +55,6 @@ INERTIA_RTOL = 1e-6
 SINGULAR_M_RTOL = 1e-12
 
 URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
-ONE_COORDINATE_TYPES = ("revolute", "continuous", "prismatic")
 # How Pinocchio calls the URDF joint types that the controller cannot handle.
 PINOCCHIO_TYPE_OF = {"floating": "JointModelFreeFlyer", "planar": "JointModelPlanar"}
 # Pinocchio joints with one coordinate (nq == nv == 1) the controller handles.
@@ -63,8 +62,6 @@ ONE_COORDINATE_JOINTS = (
     "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
     "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
 )
-FLOATING_JOINTS = ("JointModelFreeFlyer", "JointModelPlanar", "JointModelTranslation", "JointModelSpherical",
-                   "JointModelSphericalZYX")
 
 
 # ------------------------------------------------------------------------ data

@@ -14,7 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from ..model.loading import shipped_urdf_dir
 from ..model.robot import Robot
 from ..sim.perturbation import perturbed_model
 from ..sim.plant import PinocchioPlant
-from ..team.graph import Follower, Leader, Team
+from ..team.graph import Follower, Leader, LeaderAcceleration, Team
 from ..team.weights import BlendedWeights, ConstantWeights, Weights
 from .schema import (
     FOLLOWER_KEYS,
@@ -54,8 +54,6 @@ from .schema import (
     join,
     show,
 )
-
-AXES = {"x": 0, "y": 1, "z": 2}
 
 
 def build_team(spec: ScenarioSpec, path: Path) -> Team:
@@ -84,7 +82,7 @@ def build_team(spec: ScenarioSpec, path: Path) -> Team:
         built.append((robot_spec, member))
     _check_task_dimensions(ctx, built, bool(followers))
     try:
-        return Team(leaders, followers, leader_acceleration=spec.leader_acceleration,
+        return Team(leaders, followers, leader_acceleration=cast(LeaderAcceleration, spec.leader_acceleration),
                     acceleration_cutoff=spec.acceleration_cutoff, control_period=spec.control_period)
     except RobotContainmentError as exc:
         culprit = next((r for r in spec.robots if r.name == exc.robot), None)

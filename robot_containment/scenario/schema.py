@@ -186,11 +186,6 @@ class Context:
             raise self.error(key, f"{show(value)} is unknown; use one of {list(choices)}", value)
         return value
 
-    def boolean(self, value: Any, key: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.error(key, f"expected true or false, got {show(value)}", value)
-        return value
-
     def name(self, value: Any, key: str) -> str:
         if not isinstance(value, str) or not NAME.match(value) or value in (".", ".."):
             raise self.error(key, f"{show(value)} is not a plain name; use letters, digits, '_', '.' or '-' (it names "

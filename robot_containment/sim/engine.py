@@ -350,7 +350,3 @@ class TeamEngine:
         if self.control_period is None:
             return [m.controller.step.tau_applied.copy() for m in self.team.members]
         return [h.copy() for h in self.held_applied]
-
-    def references_copy(self) -> list[np.ndarray]:
-        """Each member's (X_ref, Xd_ref, Xdd_ref) of the last evaluation."""
-        return [r.copy() for r in self.references]

@@ -23,7 +23,6 @@ from .points import RobotInfo
 from .spec import Study
 from .store import StudyStore
 
-FAILED_COLOR = "#888888"
 OUTSIDE_COLOR = "#d62728"
 INSIDE_COLOR = "#1f77b4"
 

@@ -178,7 +178,7 @@ class Team:
     leaders: list[Leader]
     followers: list[Follower] = field(default_factory=list)
     follower: Follower | None = None  # after construction: the only follower, or None when there are several
-    leader_acceleration: str = "model"
+    leader_acceleration: LeaderAcceleration = "model"
     acceleration_cutoff: float = 20.0  # [Hz]
     control_period: float | None = None  # [s]
 

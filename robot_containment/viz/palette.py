@@ -29,7 +29,6 @@ FOLLOWER_COLORS: tuple[RGBA, ...] = (
 FOLLOWER_COLOR: RGBA = FOLLOWER_COLORS[0]
 TARGET_COLOR: RGBA = (1.0, 0.0, 1.0, 1.0)  # a follower's target point (magenta)
 HULL_COLOR: RGBA = (0.2, 0.2, 0.2, 1.0)
-ROLES = ("leader", "follower")
 
 
 def member_color(index: int, follower: bool) -> RGBA:

@@ -73,7 +73,7 @@ class MeshcatServer:
             ViewerError: The server exited or did not start within `timeout`.
         """
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "robot_containment.viz.server", "--parent", str(os.getpid())],
+            [sys.executable, "-P", "-m", "robot_containment.viz.server", "--parent", str(os.getpid())],
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
             start_new_session=True, text=True,
         )

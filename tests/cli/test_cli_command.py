@@ -113,7 +113,7 @@ def test_bad_scenario_is_a_clear_error(tmp_path, capsys):
 
 
 def test_console_script_help():
-    out = subprocess.run([sys.executable, "-m", "robot_containment.cli", "run", "--help"], capture_output=True, text=True, check=False)
+    out = subprocess.run([sys.executable, "-P", "-m", "robot_containment.cli", "run", "--help"], capture_output=True, text=True, check=False)
     assert out.returncode == 0
     for flag in ("--duration", "--dt", "--integrator", "--control-period", "--out", "--no-plots"):
         assert flag in out.stdout
@@ -122,7 +122,7 @@ def test_console_script_help():
 def test_installed_command_runs_outside_the_checkout(tmp_path):
     """From another folder, Python imports the installed package (not the checkout's sources):
     the shipped scenarios and URDF files must come with it."""
-    out = subprocess.run([sys.executable, "-m", "robot_containment.cli", "run", "paper-experiment", "--duration", "0.02",
+    out = subprocess.run([sys.executable, "-P", "-m", "robot_containment.cli", "run", "paper-experiment", "--duration", "0.02",
                           "--no-plots", "--out", str(tmp_path / "o")], cwd=tmp_path, capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stderr
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["steps"] == 20

@@ -366,7 +366,7 @@ def test_the_console_script_prints_no_traceback(tmp_path):
     import subprocess
 
     for args in (["run", "paper-sim", "--dt", "0"], ["run", "missing.toml"], ["run", "paper-sim", "--out", "."]):
-        done = subprocess.run([sys.executable, "-m", "robot_containment.cli", *args], cwd=tmp_path, capture_output=True,
+        done = subprocess.run([sys.executable, "-P", "-m", "robot_containment.cli", *args], cwd=tmp_path, capture_output=True,
                               text=True, timeout=300, check=False)
         assert done.returncode == 2, args
         one_error_line(done.stderr)

@@ -193,7 +193,7 @@ def _unprivileged(command: list[str]) -> list[str]:
 
 
 def _cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(_unprivileged([sys.executable, "-m", "robot_containment.cli", *args]), cwd=cwd,
+    return subprocess.run(_unprivileged([sys.executable, "-P", "-m", "robot_containment.cli", *args]), cwd=cwd,
                           capture_output=True, text=True, timeout=300, check=False)
 
 
@@ -298,7 +298,7 @@ def test_exchange_swaps_two_folders(tmp_path):
 def test_sigterm_during_the_run_leaves_the_previous_results_and_nothing_else(tmp_path):
     assert cli.main([*SHORT, "--out", str(tmp_path / "r")]) == 0
     before = snapshot(tmp_path)
-    process = subprocess.Popen([sys.executable, "-m", "robot_containment.cli", "run", "paper-sim", "--no-plots",
+    process = subprocess.Popen([sys.executable, "-P", "-m", "robot_containment.cli", "run", "paper-sim", "--no-plots",
                                 "--duration", "200", "--log-every", "100", "--out", "r"], cwd=tmp_path,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     progress = process.stderr.readline()  # the first progress line: the simulation is under way (after ~1 s)
@@ -312,7 +312,7 @@ def test_sigterm_during_the_run_leaves_the_previous_results_and_nothing_else(tmp
 
 # --------------------------------------------------------------------------- leftovers of killed runs
 def _dead_pid() -> int:
-    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child = subprocess.Popen([sys.executable, "-P", "-c", "pass"])
     child.wait()
     return child.pid
 
@@ -350,7 +350,7 @@ def test_killed_between_two_renames_the_next_run_completes_the_swap(tmp_path):
 
 def test_a_live_run_writing_the_same_folder_is_not_disturbed(tmp_path):
     target = tmp_path / "r"
-    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    sleeper = subprocess.Popen([sys.executable, "-P", "-c", "import time; time.sleep(30)"])
     try:
         staging = tmp_path / f"r.robot-containment-staging-{sleeper.pid}"
         staging.mkdir()
@@ -457,7 +457,7 @@ def test_a_mount_point_is_written_in_place_and_a_read_only_file_system_is_refuse
         pytest.skip("needs root and unshare(1) to mount in a private namespace")
     (tmp_path / "mounted").mkdir()
     (tmp_path / "readonly").mkdir()
-    done = subprocess.run([unshare, "-m", "--propagation", "private", sys.executable, "-c", MOUNT_CHILD, str(tmp_path)],
+    done = subprocess.run([unshare, "-m", "--propagation", "private", sys.executable, "-P", "-c", MOUNT_CHILD, str(tmp_path)],
                           capture_output=True, text=True, timeout=120, check=False)
     if done.returncode != 0 and "mount" in done.stderr and "permission denied" in done.stderr.lower():
         pytest.skip(f"mounting is not permitted here: {done.stderr.strip()}")

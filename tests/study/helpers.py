@@ -41,7 +41,7 @@ def grid_study(folder: Path, points: int, duration: float, name: str = "grid") -
 
 def command(*args: str) -> list[str]:
     """The study command as an argv list (the current interpreter)."""
-    return [sys.executable, "-m", "robot_containment.study", *args]
+    return [sys.executable, "-P", "-m", "robot_containment.study", *args]
 
 
 def start(*args: str, cwd: Path) -> subprocess.Popen:

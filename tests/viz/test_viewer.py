@@ -134,7 +134,7 @@ def test_server_listens_on_loopback_only():
 def test_server_does_not_outlive_a_killed_parent():
     script = ("import sys, time; from robot_containment.viz.viewer import MeshcatServer; s = MeshcatServer(); "
               "print(s.process.pid, flush=True); time.sleep(60)")
-    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    parent = subprocess.Popen([sys.executable, "-P", "-c", script], stdout=subprocess.PIPE, text=True)
     server_pid = int(parent.stdout.readline())
     parent.send_signal(signal.SIGKILL)
     parent.wait()

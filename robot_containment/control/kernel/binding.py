@@ -20,7 +20,15 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import ConfigurationError
-from . import _kernel
+try:
+    from . import _kernel
+except ImportError as exc:  # the source checkout of a non-editable install: the kernel is built into site-packages
+    from pathlib import Path
+
+    raise ImportError(
+        f"the compiled kernel of robot_containment is not in {Path(__file__).parent}: this is a source checkout "
+        "(imported because it is the current folder) while `pip install .` built the kernel into the installed "
+        "copy; run from another folder, or install with `pip install -e .` to build it here") from exc
 
 if TYPE_CHECKING:
     from ...model.task_map import TaskMap
