@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import ConfigurationError
+
 try:
     from . import _kernel
 except ImportError as exc:  # the source checkout of a non-editable install: the kernel is built into site-packages
