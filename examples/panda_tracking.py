@@ -4,10 +4,12 @@ The controller is called every cycle with the measured state and the reference, 
 a real robot; here the "robot" is Pinocchio's ABA integrated with semi-implicit Euler at 1 kHz.
 """
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
-from robot_containment import Controller, Robot
+from robot_containment import Controller, Harmonic, Robot
 
 robot = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
 q = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])
@@ -16,12 +18,8 @@ q = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])
 controller = Controller(robot, q_reference=q, control_period=1e-3)
 
 
-def target(t):  # a 10 cm circle in a tilted plane: position, velocity, acceleration
-    c, r, w = np.array([0.45, 0.0, 0.45]), 0.10, 1.5
-    u, v = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]) * 0.8 + np.array([1.0, 0.0, 0.0]) * 0.6
-    return (c + r * (np.cos(w * t) * u + np.sin(w * t) * v),
-            r * w * (-np.sin(w * t) * u + np.cos(w * t) * v),
-            -r * w * w * (np.cos(w * t) * u + np.sin(w * t) * v))
+# a 10 cm circle in the plane spanned by y and 0.6 x + 0.8 z, at 1.5 rad/s: position, velocity, acceleration
+target = Harmonic(offset=[0.45, 0.0, 0.45], amplitude=[0.06, 0.10, 0.08], rate=1.5, phase=[0.0, math.pi / 2, 0.0])
 
 
 qd = np.zeros(7)
@@ -29,7 +27,7 @@ data = robot.model.createData()
 dt = 1e-3
 for k in range(6001):
     t = k * dt
-    step = controller.compute(q, qd, *target(t))  # commanded and applied torque, logged signals
+    step = controller.compute(q, qd, *target.sample(t))  # commanded and applied torque, logged signals
     if k % 1000 == 0:
         print(f"t = {t:3.1f} s  |e| = {np.linalg.norm(step.e):.2e} m  max|tau| = {np.abs(step.tau_applied).max():6.2f} N m")
     qdd = pin.aba(robot.model, data, q, qd, step.tau_applied)  # the user's plant

@@ -9,11 +9,12 @@ any browser, it plays in real time and loops; meshcat's controls pause and scrub
 """
 
 import argparse
+import math
 
 import numpy as np
 import pinocchio as pin
 
-from robot_containment import Controller, JointLimitCost, Robot
+from robot_containment import Controller, Harmonic, JointLimitCost, Robot
 from robot_containment.viz.viewer import Viewer
 
 parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -26,12 +27,8 @@ robot = Robot.load("panda", "panda_hand_tcp", "xyz", locked_joints=["panda_finge
 controller = Controller(robot, phi=1.0, lam=2.0, sigma=5.0, subtask=JointLimitCost.from_robot(robot, gain=2.0))
 
 
-def target(t):  # a 10 cm circle in a tilted plane: position, velocity, acceleration
-    c, r, w = np.array([0.45, 0.0, 0.45]), 0.10, 1.5
-    u, v = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]) * 0.8 + np.array([1.0, 0.0, 0.0]) * 0.6
-    return (c + r * (np.cos(w * t) * u + np.sin(w * t) * v),
-            r * w * (-np.sin(w * t) * u + np.cos(w * t) * v),
-            -r * w * w * (np.cos(w * t) * u + np.sin(w * t) * v))
+# a 10 cm circle in the plane spanned by y and 0.6 x + 0.8 z, at 1.5 rad/s: position, velocity, acceleration
+target = Harmonic(offset=[0.45, 0.0, 0.45], amplitude=[0.06, 0.10, 0.08], rate=1.5, phase=[0.0, math.pi / 2, 0.0])
 
 
 q = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])
@@ -44,7 +41,7 @@ with Viewer(robot) as viewer:  # the Panda's own look; Viewer(robot, roles=["lea
         print("open", viewer.url)
     for k in range(round(args.seconds / dt) + 1):
         t = k * dt
-        x_ref = target(t)
+        x_ref = target.sample(t)
         step = controller.compute(q, qd, *x_ref)  # commanded and applied torque, logged signals
         if k % 40 == 0:  # 25 frames per simulated second
             if not args.no_live:

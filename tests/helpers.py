@@ -1,5 +1,6 @@
 """Shared test helpers (importable from every test folder: tests/ is on sys.path)."""
 
+import textwrap
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -15,3 +16,42 @@ def paper_controller(robot, **kwargs):
     options = dict(phi=1.0, lam=1.0, sigma=1.0, subtask=NoSubTask(robot.dof), limit_guard=False)
     options.update(kwargs)
     return Controller(robot, **options)
+
+
+# A minimal user scenario (two planar leaders, one follower, the shipped URDFs) that tests edit line by line.
+BASE = """
+name = "t"
+duration = 1.0
+[[leaders]]
+name = "L1"
+urdf = "sim_leader_1.urdf"
+task_frame = "tip"
+task_axes = "xz"
+q0 = [0.1, 0.2, 0.3]
+torque_limit = 20.0
+reference = { type = "constant", point = [0.5, 0.5] }
+[[leaders]]
+name = "L2"
+urdf = "sim_leader_2.urdf"
+task_frame = "tip"
+task_axes = "xz"
+q0 = [0.1, 0.2, 0.3]
+torque_limit = 20.0
+reference = { type = "constant", point = [0.6, 0.5] }
+[follower]
+name = "F"
+urdf = "sim_follower.urdf"
+task_frame = "tip"
+task_axes = "xz"
+q0 = [0.1, 0.2, 0.3]
+torque_limit = 20.0
+weights = [0.5, 0.5]
+"""
+
+
+def write(folder: Path, text: str, name: str = "s.toml") -> Path:
+    """Write the scenario `text` (dedented) to `folder/name`, next to an empty `meshes/` folder."""
+    (folder / "meshes").mkdir(exist_ok=True)
+    path = folder / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path

@@ -118,14 +118,17 @@ class CommandShaper(abc.ABC):
 
     Args:
         torque_limit: B [N m], a scalar or one positive value per joint.
-        dof: The number of joints; needed when `torque_limit` is a scalar.
+        dof: The number of joints; needed when `torque_limit` is a scalar, unless `per_joint` is a vector.
+        per_joint: A subclass's parameter given per joint (its length is the number of joints), or None.
 
     Raises:
         ConfigurationError: A non-positive or non-finite bound, a size mismatch, or a scalar
             bound without `dof`.
     """
 
-    def __init__(self, torque_limit: ArrayLike, dof: int | None = None) -> None:
+    def __init__(self, torque_limit: ArrayLike, dof: int | None = None, per_joint: ArrayLike | None = None) -> None:
+        if dof is None and per_joint is not None and np.ndim(torque_limit) == 0 and np.ndim(per_joint) == 1:
+            dof = int(np.size(per_joint))  # a per-joint parameter of the subclass gives the number of joints
         if dof is None and np.ndim(torque_limit) == 0:
             raise ConfigurationError(
                 f"{type(self).__name__}: torque_limit = {torque_limit!r} is a scalar; give one bound per joint "
@@ -232,9 +235,7 @@ class TorqueRateLimiter(CommandShaper):
     """
 
     def __init__(self, torque_limit: ArrayLike, max_rate: ArrayLike = 1000.0, dof: int | None = None) -> None:
-        if dof is None and np.ndim(torque_limit) == 0 and np.ndim(max_rate) == 1:
-            dof = int(np.size(max_rate))  # ndim 1: its length
-        super().__init__(torque_limit, dof)
+        super().__init__(torque_limit, dof, per_joint=max_rate)
         self.max_rate = _positive_per_joint(max_rate, self.dof, "max_rate", "N m/s")
         self._step = np.zeros(self.dof)  # r dt [N m]
         self._negative_step = np.zeros(self.dof)
@@ -270,9 +271,7 @@ class LowPassFilter(CommandShaper):
     """
 
     def __init__(self, torque_limit: ArrayLike, cutoff_hz: ArrayLike = 100.0, dof: int | None = None) -> None:
-        if dof is None and np.ndim(torque_limit) == 0 and np.ndim(cutoff_hz) == 1:
-            dof = int(np.size(cutoff_hz))  # ndim 1: its length
-        super().__init__(torque_limit, dof)
+        super().__init__(torque_limit, dof, per_joint=cutoff_hz)
         self.cutoff_hz = _positive_per_joint(cutoff_hz, self.dof, "cutoff_hz", "Hz")
         self._rate = _TWO_PI * self.cutoff_hz  # 1 / T_c [1/s]
         self._gain = np.zeros(self.dof)  # 1 - a

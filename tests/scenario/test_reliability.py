@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 import re
-import textwrap
 import tomllib
 import warnings
 from pathlib import Path
@@ -20,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from helpers import URDF_DIR
+from helpers import BASE, URDF_DIR, write
 
 from robot_containment import cli
 from robot_containment.errors import ConfigurationError, ScenarioError
@@ -161,13 +160,6 @@ def write_table(folder: Path, table: dict[str, Any], name: str = "s.toml") -> Pa
     return path
 
 
-def write(folder: Path, text: str, name: str = "s.toml") -> Path:
-    (folder / "meshes").mkdir(exist_ok=True)
-    path = folder / name
-    path.write_text(textwrap.dedent(text), encoding="utf-8")
-    return path
-
-
 def failure(path: Path, *, build: bool = True, named: Path | None = None) -> ScenarioError:
     """The ScenarioError of loading (and building) `path`; checks it is one line starting with the file
     (`named`: the file the error is in, when it is a base of `path`)."""
@@ -253,34 +245,6 @@ def test_an_unknown_key_in_any_table_is_named(tmp_path: Path, key: str, path: tu
 
 
 # ------------------------------------------------------------------ the findings of issue 9, item 6
-BASE = """
-name = "t"
-duration = 1.0
-[[leaders]]
-name = "L1"
-urdf = "sim_leader_1.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.1, 0.2, 0.3]
-torque_limit = 20.0
-reference = { type = "constant", point = [0.5, 0.5] }
-[[leaders]]
-name = "L2"
-urdf = "sim_leader_2.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.1, 0.2, 0.3]
-torque_limit = 20.0
-reference = { type = "constant", point = [0.6, 0.5] }
-[follower]
-name = "F"
-urdf = "sim_follower.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.1, 0.2, 0.3]
-torque_limit = 20.0
-weights = [0.5, 0.5]
-"""
 REF = 'reference = { type = "constant", point = [0.5, 0.5] }'
 FINDINGS = [
     ("pi/0", 'q0 = [0.1, 0.2, 0.3]', 'q0 = ["pi/0", 0.2, 0.3]', "leaders[0].q0[0]", ["divides by zero", "'pi/4'"]),

@@ -1,10 +1,10 @@
 """Scenario files: the shipped ones hold SPEC's values; invalid files fail with file, key and fix."""
 
 import math
-import textwrap
 
 import numpy as np
 import pytest
+from helpers import BASE, write
 
 from robot_containment.control.references import Harmonic
 from robot_containment.control.subtasks import JointCombinationCost, JointLimitCost
@@ -57,40 +57,6 @@ def test_paper_experiment_values():
     assert team.follower.robot.task_axes == "xy" and team.leaders[0].robot.task_axes == "xz"
 
 
-BASE = """
-name = "t"
-duration = 1.0
-[[leaders]]
-name = "L1"
-urdf = "sim_leader_1.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.1, 0.2, 0.3]
-torque_limit = 20.0
-reference = { type = "constant", point = [0.5, 0.5] }
-[[leaders]]
-name = "L2"
-urdf = "sim_leader_2.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.1, 0.2, 0.3]
-torque_limit = 20.0
-reference = { type = "constant", point = [0.6, 0.5] }
-[follower]
-name = "F"
-urdf = "sim_follower.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.1, 0.2, 0.3]
-torque_limit = 20.0
-weights = [0.5, 0.5]
-"""
-
-
-def write(tmp_path, text):
-    path = tmp_path / "s.toml"
-    path.write_text(textwrap.dedent(text))
-    return path
 
 
 def test_minimal_user_scenario_builds(tmp_path):
