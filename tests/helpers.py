@@ -7,6 +7,14 @@ REPO = Path(__file__).resolve().parent.parent
 URDF_DIR = REPO / "urdf"
 
 
+def one_error_line(err: str) -> str:
+    """The single non-blank line of a command's stderr (no traceback)."""
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
 def paper_controller(robot, **kwargs):
     """A controller with the first version's defaults (unit gains, no sub-task, no limit guard),
     so that the explicit formulas of SPEC section 2 are the oracle."""

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import one_error_line
 
 from robot_containment import cli, errors
 from robot_containment.errors import (
@@ -30,27 +31,6 @@ from robot_containment.scenario.loading import load_scenario
 from robot_containment.scenario.running import run_scenario
 
 SHORT = ["run", "paper-sim", "--duration", "0.05", "--no-plots"]
-
-
-def one_error_line(err: str) -> str:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
-
-
-@pytest.fixture
-def here(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
-@pytest.fixture
-def no_run(monkeypatch):
-    def forbidden(*args, **kwargs):
-        raise AssertionError("the simulation started although the input was refused")
-
-    monkeypatch.setattr(cli, "run_scenario", forbidden)
 
 
 # --------------------------------------------------------------------------- options

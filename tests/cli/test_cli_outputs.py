@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import one_error_line
 
 from robot_containment import cli
 from robot_containment.errors import OutputError
@@ -62,29 +63,6 @@ def check_results(folder: Path, expected: set[str]) -> dict:
         data = (folder / rel).read_bytes()
         assert record == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}, rel
     return manifest
-
-
-def one_error_line(err: str) -> str:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
-
-
-@pytest.fixture
-def no_run(monkeypatch):
-    """The simulation must not start: the refusal comes before it."""
-
-    def forbidden(*args, **kwargs):
-        raise AssertionError("the simulation started although the output place was refused")
-
-    monkeypatch.setattr(cli, "run_scenario", forbidden)
-
-
-@pytest.fixture
-def here(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 # --------------------------------------------------------------------------- issue 9, item 1
