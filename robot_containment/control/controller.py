@@ -175,6 +175,11 @@ def default_singularity_policy(robot: Robot, q_reference: np.ndarray) -> Singula
     return SingularityPolicy(threshold=threshold)
 
 
+def _at_time(t: float | None) -> str:
+    """' at t = ... s' for a message, or '' outside a simulation."""
+    return "" if t is None else f" at t = {t:.4f} s"
+
+
 class Controller:
     """Eq. (6)-(8) with saturation (2) and the joint-limit guard, for one robot.
 
@@ -440,24 +445,25 @@ class Controller:
         """Errors and warnings for a non-zero kernel status (see `control/kernel/binding.py`)."""
         robot = self.robot
         name = robot.name
-        when = "" if t is None else f" at t = {t:.4f} s"
-        state = f"q = {np.array2string(np.asarray(q), precision=4)}"
+        warn_damped = bool(status & STATUS_DAMPED) and not self._warned_singular and self.step.damping > 0
+        if status & (STATUS_NONFINITE | STATUS_SINGULAR) or warn_damped:
+            state = f"q = {np.array2string(np.asarray(q), precision=4)}"  # only when there is a message to write
         if status & STATUS_NONFINITE:
             for label, vec in (("q", q), ("qd", qd), ("x_ref", ref[0]), ("xd_ref", ref[1]), ("xdd_ref", ref[2])):
                 if not np.all(np.isfinite(vec)):
-                    raise StateError(f"robot '{name}'{when}: {label} has non-finite entries: {np.asarray(vec)}",
+                    raise StateError(f"robot '{name}'{_at_time(t)}: {label} has non-finite entries: {np.asarray(vec)}",
                                      robot=name, key=label, value=np.asarray(vec).tolist())
-            raise StateError(f"robot '{name}'{when}: the control law produced non-finite torques at {state}",
+            raise StateError(f"robot '{name}'{_at_time(t)}: the control law produced non-finite torques at {state}",
                              robot=name, value=np.asarray(q).tolist())
         if status & STATUS_SINGULAR:
             raise SingularityError(
-                f"robot '{name}'{when}: J J^T is singular at {state} (manipulability {self.step.manipulability:.2e}); "
+                f"robot '{name}'{_at_time(t)}: J J^T is singular at {state} (manipulability {self.step.manipulability:.2e}); "
                 "use a SingularityPolicy with max_damping > 0 or keep the arm away from this pose",
                 robot=name, value=np.asarray(q).tolist())
-        if status & STATUS_DAMPED and not self._warned_singular and self.step.damping > 0:
+        if warn_damped:
             self._warned_singular = True
             warnings.warn(SingularityWarning(
-                f"robot '{name}'{when}: near-singular task Jacobian at {state} (manipulability "
+                f"robot '{name}'{_at_time(t)}: near-singular task Jacobian at {state} (manipulability "
                 f"{self.step.manipulability:.2e} < {self.singularity.threshold:.1e}); damping J J^T with mu^2 = "
                 f"{self.step.damping:.2e}", robot=name, value=np.asarray(q).tolist()), stacklevel=3)
         if status & STATUS_LIMIT:
@@ -469,7 +475,7 @@ class Controller:
                 side = "lower" if self.step.limit_active[j] < 0 else "upper"
                 limit = (robot.lower_limits if side == "lower" else robot.upper_limits)[j]
                 warnings.warn(JointLimitWarning(
-                    f"robot '{name}'{when}: joint '{joint}' reached its {side} limit guard (q = {q[j]:.4f}, limit "
+                    f"robot '{name}'{_at_time(t)}: joint '{joint}' reached its {side} limit guard (q = {q[j]:.4f}, limit "
                     f"{limit:.4f}); the limit wins over the task there", robot=name, joint=joint,
                     value=float(q[j])), stacklevel=3)
 
