@@ -51,7 +51,7 @@ from .kernel.binding import STATUS_DAMPED, STATUS_LIMIT, STATUS_NONFINITE, STATU
 from .nonlinearity import Atan, Nonlinearity
 from .saturation import Saturation
 from .shaping import CommandShaper
-from .subtasks import JointPostureCost, SubTask, SubTaskSum
+from .subtasks import JointPostureCost, SubTask, manipulability
 
 DEFAULT_POSTURE_GAIN = 1.0  # [1/s] k of the default posture sub-task
 DEFAULT_SINGULAR_FRACTION = 0.1  # the default damping threshold: this fraction of the reference manipulability
@@ -139,7 +139,6 @@ class ControlStep:
     limit_active: np.ndarray
 
     def __init__(self, law: LawBinding) -> None:
-        self._law = law
         for name in SIGNALS:
             setattr(self, name, law.signal(name))
         self._scalars = {name: law.signal(name) for name in SCALARS}
@@ -167,8 +166,7 @@ def default_subtask(robot: Robot, q_reference: np.ndarray | None = None) -> SubT
 def default_singularity_policy(robot: Robot, q_reference: np.ndarray) -> SingularityPolicy:
     """The default damping threshold: 1e-3 m^epsilon, or a tenth of the manipulability at the
     reference configuration for small arms (whose manipulability is small everywhere)."""
-    J = robot.task_jacobian(q_reference)
-    reference = math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
+    reference = manipulability(robot.task_jacobian(q_reference))
     threshold = SingularityPolicy.threshold
     if reference > 0:
         threshold = min(threshold, DEFAULT_SINGULAR_FRACTION * reference)
@@ -252,7 +250,7 @@ class Controller:
         self.phi = per_entry(phi if phi is not None else defaults.phi, m, "phi (Phi)", "task axis")
         self.lam = per_entry(lam if lam is not None else defaults.lam, m, "lam (Lambda)", "task axis")
         self.sigma = per_entry(sigma if sigma is not None else defaults.sigma, n, "sigma (Sigma)", "joint")
-        self.saturation = Saturation(self._torque_limits(torque_limit), robot=robot.name, joints=robot.joint_names)
+        self.saturation = Saturation(self._torque_limits(torque_limit), robot=robot.name)
         self.nonlinearity = nonlinearity if nonlinearity is not None else Atan(1.0)
         if not isinstance(self.nonlinearity, Nonlinearity):
             raise ConfigurationError("nonlinearity must be a Nonlinearity (e.g. Atan(b)) or a CustomNonlinearity",
@@ -278,7 +276,7 @@ class Controller:
         if limit_guard is True:
             limit_guard = JointLimitGuard()
         self.limit_guard: JointLimitGuard | None = limit_guard or None
-        (H, c), self.python_subtasks = self._split_subtask(self.subtask)
+        (H, c), self.python_subtasks = self.subtask.split()
         self.law = LawBinding(robot.task, robot.data, self._constants(H, c), self._nonlinearity_callback())
         self.step = ControlStep(self.law)
         self._bind, self._evaluate = self.law.bind, self.law.evaluate
@@ -315,7 +313,7 @@ class Controller:
         return {
             "phi": self.phi, "lam": self.lam, "b": np.full(robot.task_dim, 1.0 if b is None else b),
             "sigma": self.sigma, "limits": self.saturation.limits, "H": H, "c": c,
-            "guard_lower": lower, "guard_upper": upper, "guard_phi": guard_gain, "guard_lam": guard_gain,
+            "guard_lower": lower, "guard_upper": upper, "guard_gain": guard_gain,
             "mu_max2": self.singularity.max_damping**2, "det_threshold": self.singularity.threshold**2,
         }
 
@@ -325,18 +323,10 @@ class Controller:
         p = self.nonlinearity
         return lambda e: (p.value(e), p.derivative(e))
 
-    @staticmethod
-    def _split_subtask(subtask: SubTask) -> tuple[tuple[np.ndarray, np.ndarray], list[tuple[float, SubTask]]]:
-        if isinstance(subtask, SubTaskSum):
-            return subtask.split()
-        form = subtask.quadratic_form()
-        if form is not None:
-            return (np.asarray(form[0], dtype=float), np.asarray(form[1], dtype=float)), []
-        return (np.zeros((subtask.dof, subtask.dof)), np.zeros(subtask.dof)), [(1.0, subtask)]
-
     def _check_sampled_stability(self) -> None:
         robot, q = self.robot, self.q_reference
-        check = sampled_stability(robot.mass_matrix(q), robot.task_jacobian(q), self.gains, self.control_period)
+        M = robot.mass_matrix(q)
+        check = sampled_stability(M, robot.task_jacobian(q), self.gains, self.control_period)
         self.sampled_stability = check
         if not check.stable:
             joint = robot.joint_names[check.joint]
@@ -344,7 +334,7 @@ class Controller:
             warnings.warn(DiscreteTimeWarning(
                 f"robot '{robot.name}': at a control period of {self.control_period:g} s the gains make the sampled "
                 f"loop {verdict} (T lambda_max = {check.product:.3g} > 1, led by joint '{joint}' whose inertia is "
-                f"{robot.mass_matrix(q)[check.joint, check.joint]:.3g} kg m^2); "
+                f"{M[check.joint, check.joint]:.3g} kg m^2); "
                 + (f"scale every sigma by {check.safe_scale:.3g} (sigma = {check.safe_sigma:.3g} for that joint), "
                    if check.safe_scale > 0 else "lower lam (Lambda alone is too fast), ")
                 + "use a shorter period, or the defaults (Gains.for_robot)",
@@ -438,8 +428,9 @@ class Controller:
         extra = self.law.psi_extra
         extra[:] = 0.0
         for weight, task in self.python_subtasks:
-            extra[0] += weight * task.psi(q, t)
-            extra[1] += weight * task.psi_rate(q, qd, t)
+            psi, psi_rate = task.psi_and_rate(q, qd, t)
+            extra[0] += weight * psi
+            extra[1] += weight * psi_rate
 
     def handle_status(self, status: int, q: np.ndarray, qd: np.ndarray, ref: np.ndarray, t: float | None = None) -> None:
         """Errors and warnings for a non-zero kernel status (see `control/kernel/binding.py`)."""

@@ -13,7 +13,7 @@ class Saturation:
     `limits` [N m] holds one positive, finite B_i per joint.
     """
 
-    def __init__(self, limits: np.ndarray, *, robot: str | None = None, joints: list[str] | None = None) -> None:
+    def __init__(self, limits: np.ndarray, *, robot: str | None = None) -> None:
         limits = np.asarray(limits, dtype=float)
         if limits.ndim != 1 or not np.all(np.isfinite(limits)) or np.any(limits <= 0):
             raise ConfigurationError(
@@ -22,7 +22,6 @@ class Saturation:
                 robot=robot, value=limits.tolist(),
             )
         self.limits = limits  # [N m]
-        self.robot, self.joints = robot, joints
 
     def apply(self, tau: np.ndarray) -> np.ndarray:
         """The applied torque S(tau) [N m]."""

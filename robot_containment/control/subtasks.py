@@ -34,6 +34,11 @@ def _check_gain(gain: float, name: str) -> float:
     return float(gain)
 
 
+def manipulability(J: np.ndarray) -> float:
+    """Yoshikawa's w = sqrt(det(J J^T)) of a task Jacobian J (m x n, m <= n); 0 at a singularity."""
+    return math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
+
+
 class SubTask(ABC):
     """A differentiable cost f(q, t) whose negative gradient, times `gain`, is Psi (Section VI)."""
 
@@ -60,6 +65,14 @@ class SubTask(ABC):
         """(H, c) with gain * grad f = H q - c for all q and t, or None when f is not such a quadratic."""
         return None
 
+    def split(self) -> tuple[tuple[np.ndarray, np.ndarray], list[tuple[float, SubTask]]]:
+        """The quadratic part (H, c) that the compiled law evaluates, and the (weight, task) pairs that
+        Python evaluates each step (their Psi and Psi_dot): the whole task on one side or the other."""
+        form = self.quadratic_form()
+        if form is not None:
+            return (np.asarray(form[0], dtype=float), np.asarray(form[1], dtype=float)), []
+        return (np.zeros((self.dof, self.dof)), np.zeros(self.dof)), [(1.0, self)]
+
     def psi(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         """Psi = -k grad f (Section VI)."""
         return -self.gain * self.gradient(q, t)
@@ -67,6 +80,11 @@ class SubTask(ABC):
     def psi_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         """dPsi/dt = -k d/dt grad f."""
         return -self.gain * self.gradient_rate(q, qd, t)
+
+    def psi_and_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(psi(q, t), psi_rate(q, qd, t)), what the controller needs each step; sub-tasks whose two
+        share one evaluation (kinematics, a barrier's terms) override it to evaluate once."""
+        return self.psi(q, t), self.psi_rate(q, qd, t)
 
     def psi_jacobian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         """dPsi/dq = -k Hessian f."""
@@ -243,6 +261,10 @@ class JointLimitBarrierCost(SubTask):
     def gradient_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         return self._evaluate(q)[2] * qd
 
+    def psi_and_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        _, gradient, curvature = self._evaluate(q)
+        return -self.gain * gradient, -self.gain * (curvature * qd)
+
     @classmethod
     def from_robot(cls, robot: Robot, gain: float = 1.0, margin: float = 0.02) -> JointLimitBarrierCost:
         """The barrier with the URDF limits of `robot` (unbounded joints skipped)."""
@@ -253,7 +275,6 @@ class _Kinematics:
     """Joint Jacobians and their rate of a robot's model on a private Pinocchio data."""
 
     def __init__(self, robot: Robot) -> None:
-        self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
 
@@ -280,20 +301,20 @@ class ManipulabilityCost(SubTask):
     def _jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.dof
         eye = np.eye(n)
-        J = self._evaluator.at(self.robot.model, q, eye[0])[1].copy()
         dJ = np.empty((n, self.robot.task_dim, n))
-        for i in range(n):
+        _, J, dJ[0] = self._evaluator.at(self.robot.model, q, eye[0])  # J does not depend on the velocity
+        J = J.copy()
+        for i in range(1, n):
             dJ[i] = self._evaluator.at(self.robot.model, q, eye[i])[2]
         return J, dJ
 
     def cost(self, q: np.ndarray, t: float = 0.0) -> float:
-        J = self.robot.task_jacobian(q)
-        return -math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
+        return -manipulability(self.robot.task_jacobian(q))
 
     def gradient(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         J, dJ = self._jacobians(np.asarray(q, dtype=float))
         A = J @ J.T
-        w = math.sqrt(max(float(np.linalg.det(A)), 0.0))
+        w = manipulability(J)
         Ainv = np.linalg.inv(A)
         dA = dJ @ J.T + np.swapaxes(dJ @ J.T, 1, 2)
         return -0.5 * w * np.einsum("ij,kji->k", Ainv, dA)
@@ -345,11 +366,6 @@ class OrientationCost(SubTask):
                                      robot=robot.name, value=name)
         self.frame = name
         self._frame_id = robot.model.getFrameId(name)
-        parent = robot.model.frames[self._frame_id].parentJoint
-        self._support = np.zeros(robot.dof)
-        for j in robot.model.supports[parent][1:]:
-            jm = robot.model.joints[j]
-            self._support[jm.idx_v : jm.idx_v + jm.nv] = 1.0
         self._kinematics = _Kinematics(robot)
         if target is None:
             q0 = robot.reference_configuration()
@@ -370,9 +386,9 @@ class OrientationCost(SubTask):
         self._kinematics.at(q, qd)
         d = self._kinematics.data
         R = np.array(d.oMf[self._frame_id].rotation)
-        parent_columns = self._support
-        Jw = np.array(d.J[3:]) * parent_columns
-        dJw = np.array(d.dJ[3:]) * parent_columns
+        model, frame = self._kinematics.model, self._frame_id
+        Jw = pin.getFrameJacobian(model, d, frame, pin.WORLD)[3:]  # the angular rows, world axes
+        dJw = pin.getFrameJacobianTimeVariation(model, d, frame, pin.WORLD)[3:]
         R_d, omega_d = self._target(t)
         r = pin.log3(np.asarray(R_d).T @ R)
         return R, Jw, dJw, r, np.asarray(omega_d, dtype=float)
@@ -386,7 +402,12 @@ class OrientationCost(SubTask):
         return Jw.T @ R @ r
 
     def _rate(self, q: np.ndarray, qd: np.ndarray, t: float, target_motion: bool) -> np.ndarray:
-        R, Jw, dJw, r, omega_d = self._state(q, qd, t)
+        return self._rate_at(self._state(q, qd, t), qd, target_motion)
+
+    @staticmethod
+    def _rate_at(state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], qd: np.ndarray,
+                 target_motion: bool) -> np.ndarray:
+        R, Jw, dJw, r, omega_d = state
         omega = Jw @ qd
         relative = omega - omega_d if target_motion else omega
         r_dot = pin.Jlog3(pin.exp3(r)) @ R.T @ relative
@@ -394,6 +415,11 @@ class OrientationCost(SubTask):
 
     def gradient_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         return self._rate(q, qd, t, target_motion=True)
+
+    def psi_and_rate(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        state = self._state(q, qd, t)  # R, J_omega and r do not depend on qd: one kinematics pass serves both
+        R, Jw, _, r, _ = state
+        return -self.gain * (Jw.T @ R @ r), -self.gain * self._rate_at(state, qd, target_motion=True)
 
     def hessian(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         eye = np.eye(self.dof)
@@ -459,7 +485,7 @@ class SubTaskSum(SubTask):
         return cast(np.ndarray, sum(w * s.gain * s.gradient_rate(q, qd, t) for w, s in zip(self.weights, self.tasks)))
 
     def split(self) -> tuple[tuple[np.ndarray, np.ndarray], list[tuple[float, SubTask]]]:
-        """The summed quadratic form of the quadratic members, and the (weight, task) others."""
+        """The summed quadratic form of the quadratic members, and the (weight, task) others (`SubTask.split`)."""
         H, c = np.zeros((self.dof, self.dof)), np.zeros(self.dof)
         others = []
         for w, s in zip(self.weights, self.tasks):

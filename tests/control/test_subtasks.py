@@ -63,6 +63,26 @@ def test_gradient_hessian_and_rate_match_finite_differences(panda, which):
     np.testing.assert_allclose(task.psi_rate(q, qd, t), -task.gain * rate)
 
 
+@pytest.mark.parametrize("which", ["orientation-fixed", "orientation-moving", "posture", "limits", "barrier",
+                                   "manipulability"])
+def test_psi_and_rate_is_psi_and_psi_rate_with_one_kinematics_pass(panda, which, monkeypatch):
+    """What the controller calls each step equals the two separate calls bit for bit, and evaluates the
+    Jacobians' time variation at most once (the orientation cost's single Pinocchio pass)."""
+    task = costs(panda)[which]
+    rng = np.random.default_rng(5)
+    q = np.array([0.2, -0.4, 0.1, -1.9, 0.2, 1.7, 0.5]) + 0.05 * rng.normal(size=7)
+    qd, t = rng.normal(size=7), 0.3
+    psi, psi_rate = task.psi(q, t), task.psi_rate(q, qd, t)
+    calls = []
+    original = pin.computeJointJacobiansTimeVariation
+    monkeypatch.setattr(pin, "computeJointJacobiansTimeVariation", lambda *a: calls.append(1) or original(*a))
+    both = task.psi_and_rate(q, qd, t)
+    np.testing.assert_array_equal(both[0], psi)
+    np.testing.assert_array_equal(both[1], psi_rate)
+    if which.startswith("orientation"):
+        assert len(calls) == 1
+
+
 def test_the_orientation_cost_is_zero_at_its_target_and_its_gradient_moves_towards_it(panda):
     q = np.array([0.2, -0.4, 0.1, -1.9, 0.2, 1.7, 0.5])
     d = panda.model.createData()

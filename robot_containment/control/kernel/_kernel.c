@@ -430,7 +430,7 @@ typedef struct {
     Buffer H, c;                         /* quadratic sub-task: k grad f = H q - c */
     Buffer psi_extra;                    /* (2, n): Psi and Psi_dot of the Python sub-tasks */
     Buffer guard_lower, guard_upper;     /* limit-guard boundaries b_j (-inf/+inf: no guard) */
-    Buffer guard_phi, guard_lam;         /* limit-row gains */
+    Buffer guard_gain;                   /* limit-row gain, its Phi and its Lambda */
     Buffer user_e, user_p;               /* custom nonlinearity: e in, (P, dP) out */
     Buffer out, work;
     Buffer in_q, in_qd, in_ref;          /* the user path's own copies of its inputs */
@@ -479,8 +479,7 @@ static int Law_init(Law *self, PyObject *args, PyObject *kwds)
         acquire(item(spec, "psi_extra"), 2 * n, 'C', 0, &self->psi_extra, "psi_extra") < 0 ||
         acquire(item(spec, "guard_lower"), n, 'C', 0, &self->guard_lower, "guard_lower") < 0 ||
         acquire(item(spec, "guard_upper"), n, 'C', 0, &self->guard_upper, "guard_upper") < 0 ||
-        acquire(item(spec, "guard_phi"), n, 'C', 0, &self->guard_phi, "guard_phi") < 0 ||
-        acquire(item(spec, "guard_lam"), n, 'C', 0, &self->guard_lam, "guard_lam") < 0 ||
+        acquire(item(spec, "guard_gain"), n, 'C', 0, &self->guard_gain, "guard_gain") < 0 ||
         acquire(item(spec, "user_e"), m, 'C', 1, &self->user_e, "user_e") < 0 ||
         acquire(item(spec, "user_p"), 2 * m, 'C', 0, &self->user_p, "user_p") < 0 ||
         acquire(item(spec, "out"), out_size((int)n, (int)m), 'C', 1, &self->out, "out") < 0 ||
@@ -515,7 +514,7 @@ static void Law_dealloc(Law *self)
     taskmap_release(&self->tm);
     Buffer *buffers[] = {&self->M, &self->C, &self->g, &self->phi, &self->lam, &self->b, &self->sigma,
                          &self->limits, &self->H, &self->c, &self->psi_extra, &self->guard_lower,
-                         &self->guard_upper, &self->guard_phi, &self->guard_lam, &self->user_e, &self->user_p,
+                         &self->guard_upper, &self->guard_gain, &self->user_e, &self->user_p,
                          &self->out, &self->work, &self->in_q, &self->in_qd, &self->in_ref};
     for (size_t k = 0; k < sizeof(buffers) / sizeof(buffers[0]); k++)
         release(buffers[k]);
@@ -695,7 +694,7 @@ static int law_finish(Law *self, Work *W, Outputs *o, const double *q, const dou
     const double *phi_gain = PTR(self->phi), *lam = PTR(self->lam), *b = PTR(self->b);
     const double *sigma = PTR(self->sigma), *limits = PTR(self->limits);
     const double *lo = PTR(self->guard_lower), *hi = PTR(self->guard_upper);
-    const double *gphi = PTR(self->guard_phi), *glam = PTR(self->guard_lam);
+    const double *guard_gain = PTR(self->guard_gain);
     int status = 0, active_rows = 0;
     for (int j = 0; j < n; j++)
         active_rows += o->active[j] != 0.0;
@@ -743,9 +742,9 @@ static int law_finish(Law *self, Work *W, Outputs *o, const double *q, const dou
         if (o->active[i] != 0.0) {
             const double el = q[i] - (o->active[i] < 0.0 ? lo[i] : hi[i]), eld = qd[i];
             const double p = atan(el), dp = 1.0 / (1.0 + el * el);
-            jf += dp * gphi[i] * p + glam[i] * eld;
-            dissipation += el * dp * gphi[i] * p + eld * glam[i] * eld;
-            potential += 0.5 * gphi[i] * p * p + 0.5 * glam[i] * el * el;
+            jf += dp * guard_gain[i] * p + guard_gain[i] * eld;  /* the limit row's Phi and Lambda are both guard_gain */
+            dissipation += el * dp * guard_gain[i] * p + eld * guard_gain[i] * eld;
+            potential += 0.5 * guard_gain[i] * p * p + 0.5 * guard_gain[i] * el * el;
         }
         const double ups = fabs(inertial - jl);
         if (ups > upsilon)

@@ -108,7 +108,6 @@ def verify_live_data(model: pin.Model, data: pin.Data, joints: Sequence[int]) ->
         held[f"data.oMi[{j}].rotation"] = _require_live(rotation, f"data.oMi[{j}].rotation")
         held[f"data.oMi[{j}].translation"] = _require_live(translation, f"data.oMi[{j}].translation")
     rng = np.random.default_rng(0)
-    snapshots = []
     for _ in range(2):
         q = pin.neutral(model) + rng.uniform(-0.5, 0.5, model.nq)
         qd = rng.normal(size=model.nv)
@@ -125,7 +124,6 @@ def verify_live_data(model: pin.Model, data: pin.Data, joints: Sequence[int]) ->
                     f"Pinocchio's {name} held by the kernel did not follow the algorithm's update (a copy, not the "
                     f"live buffer) with pinocchio {pin.__version__}; please report it"
                 )
-        snapshots.append({k: v.copy() for k, v in held.items()})
 
 
 def verify_live_aba(model: pin.Model, data: pin.Data) -> np.ndarray:
@@ -160,7 +158,7 @@ class LawBinding:
         task: The robot's `TaskMap`.
         data: The Pinocchio data the controller's algorithms fill (live buffers checked by the caller).
         constants: phi, lam, b (task axes), sigma, limits (joints), H (n x n), c (n), guard_lower,
-            guard_upper, guard_phi, guard_lam (joints), mu_max2, det_threshold.
+            guard_upper, guard_gain (joints: the limit rows' Phi = Lambda), mu_max2, det_threshold.
         nonlinearity: None for b atan(e) in the kernel, or a callable `values(e) -> (P, dP)` for a
             user nonlinearity.
 
@@ -194,7 +192,7 @@ class LawBinding:
             "out": self.out, "work": self.work, "in_q": self.q, "in_qd": self.qd, "in_ref": self.ref,
             "nonlinearity": callback,
         }
-        for name in ("phi", "lam", "b", "sigma", "limits", "c", "guard_lower", "guard_upper", "guard_phi", "guard_lam"):
+        for name in ("phi", "lam", "b", "sigma", "limits", "c", "guard_lower", "guard_upper", "guard_gain"):
             spec[name] = np.ascontiguousarray(constants[name], dtype=float)
         spec["H"] = np.ascontiguousarray(constants["H"], dtype=float)
         spec["mu_max2"] = float(constants["mu_max2"])
@@ -203,8 +201,6 @@ class LawBinding:
         self.law = _kernel.Law(spec)
         self.bind = self.law.bind
         self.evaluate = self.law.evaluate
-        self.J = self.work[: m * n].reshape(m, n)
-        self.Jdot = self.work[m * n : 2 * m * n].reshape(m, n)
 
     def signal(self, name: str) -> np.ndarray:
         """A view of output `name` (see `Layout`)."""
