@@ -241,7 +241,7 @@ def _load_xml(xml: str, label: str, base_dir: Path, package_dirs: list[Path], jo
         model.lowerPositionLimit, model.upperPositionLimit = lower, upper
     if rotor_srdf is not None:
         _load_rotor_parameters(model, rotor_srdf, label)
-    visual = _build_visual(model, text, label, base_dir, package_dirs) if load_geometry else None
+    visual = _build_visual(model, text, root, label, base_dir, package_dirs) if load_geometry else None
     reduced, reduced_visual = _reduce(model, visual, selection, locked_configuration, label, joints)
     validate_model(reduced, label, name=name or reduced.name)
     kept = set(selection.kept)
@@ -373,9 +373,10 @@ def check_meshes(urdf_xml: str | ET.Element, base_dir: Path, package_dirs: Seque
                 )
 
 
-def _build_visual(model: pin.Model, xml: str, label: str, base_dir: Path,
+def _build_visual(model: pin.Model, xml: str, root: ET.Element, label: str, base_dir: Path,
                   package_dirs: list[Path]) -> pin.GeometryModel:
-    check_meshes(xml, base_dir, package_dirs)
+    """The visual model of `xml` (whose parsed tree is `root`), after checking its meshes resolve."""
+    check_meshes(root, base_dir, package_dirs)
     dirs = [str(d) for d in _mesh_search_dirs(package_dirs)] + [str(base_dir)]
     failure: Exception | None = None
     with _stderr_captured() as captured:
@@ -570,8 +571,7 @@ def _load_with_loader(robot: ExampleRobot, joints: Collection[str] | None, locke
     selection = select_joints(names, joints, locked_joints, label)
     if robot.urdf_path is not None and robot.urdf_path.is_file():  # the file's physics, as far as it applies
         document = UrdfDocument.parse(_read_file(robot.urdf_path), label)
-        document.check(JointSelection(tuple(j for j in selection.kept if j in document.joints) or selection.kept,
-                                      selection.locked, selection.all_joints))
+        document.check(selection)  # it ignores kept joints the file does not have (a loader's extra joints)
     reduced, reduced_visual = _reduce(model, visual, selection, locked_configuration, label, joints)
     validate_model(reduced, label, name=name or robot.name)
     return LoadedModel(reduced, reduced_visual, name or robot.name, label, selection.locked)

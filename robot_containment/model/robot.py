@@ -100,12 +100,14 @@ class Robot:
         name: str | None = None,
         visual_model: pin.GeometryModel | None = None,
         base_placement: Any = None,
+        _validated: bool = False,  # `load` passes True: load_model has just run validate_model on this model
     ) -> None:
         if not isinstance(model, pin.Model):
             raise ModelError(f"Robot needs a pinocchio.Model, got {type(model).__name__}; use Robot.load(...) for files",
                              value=type(model).__name__)
         self.name = str(name or model.name)
-        self._check_joints(model)
+        if not _validated:
+            validate_model(model, self.name, name=self.name)
         self.base_placement = as_se3(base_placement, self.name)
         self.model = pin.Model(model)
         self.visual_model = visual_model.copy() if visual_model is not None else None
@@ -160,7 +162,7 @@ class Robot:
         loaded = load_model(source, joints=joints, locked_joints=locked_joints, locked_configuration=locked_configuration,
                             package_dirs=package_dirs, load_geometry=load_geometry, name=name)
         robot = cls(loaded.model, task_frame, task_axes, name=loaded.name, visual_model=loaded.visual_model,
-                    base_placement=base_placement)
+                    base_placement=base_placement, _validated=True)
         robot.source = str(source)
         robot.locked_configuration = dict(locked_configuration or {})
         return robot
@@ -188,10 +190,7 @@ class Robot:
         """`load` for a model shipped by example_robot_data (e.g. 'panda', 'ur5'); meshes are local files."""
         return cls.load(robot_name, task_frame, task_axes, **kwargs)
 
-    # ----------------------------------------------------------- validation
-    def _check_joints(self, model: pin.Model) -> None:
-        validate_model(model, self.name, name=self.name)
-
+    # ----------------------------------------------------------- set-up
     def _apply_base_placement(self) -> None:
         base = self.base_placement
         if base.isIdentity():

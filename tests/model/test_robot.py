@@ -257,3 +257,21 @@ def test_invalid_base_placements_are_refused(placement, fragment):
 def test_model_without_movable_joints_is_refused():
     with pytest.raises(ModelError, match="has no movable joint"):
         Robot(pin.Model(), "universe", "x")
+
+
+def test_a_model_given_directly_is_validated_and_a_loaded_one_once(monkeypatch):
+    """Robot(model) checks the model itself (here a negative mass); Robot.load relies on load_model's check."""
+    from robot_containment.model import loading
+    from robot_containment.model import robot as robot_module
+    from robot_containment.model.loading import load_model
+
+    model = load_model(str(URDF_DIR / "sim_leader_1.urdf"), load_geometry=False).model
+    model.inertias[2] = pin.Inertia(-1.0, np.zeros(3), np.eye(3) * 1e-3)
+    with pytest.raises(ModelError, match="has mass -1 kg"):
+        Robot(model, "tip", "xz")
+    calls = []
+    for module in (loading, robot_module):
+        original = module.validate_model
+        monkeypatch.setattr(module, "validate_model", lambda *a, _o=original, **k: calls.append(a[1]) or _o(*a, **k))
+    Robot.load(str(URDF_DIR / "sim_leader_1.urdf"), "tip", "xz", load_geometry=False)
+    assert len(calls) == 1
