@@ -38,7 +38,6 @@ from .errors import (
     ScenarioError,
     SingularityError,
     SingularityWarning,
-    StabilityBoundWarning,
     StateError,
     StudyError,
     TaskFrameError,
@@ -60,7 +59,7 @@ __all__ = [
     "JointLimitGuard", "JointLimitWarning", "JointPostureCost", "Leader", "ManipulabilityCost", "MeshNotFoundError",
     "MinimumJerk", "ModelError", "NoSubTask", "Nonlinearity", "OrientationCost", "OutputError", "PinocchioPlant",
     "Reference", "Result", "Robot", "RobotContainmentError", "RobotContainmentWarning", "Saturation", "ScenarioError",
-    "SingularityError", "SingularityPolicy", "SingularityWarning", "StabilityBoundWarning", "StateError", "StudyError",
+    "SingularityError", "SingularityPolicy", "SingularityWarning", "StateError", "StudyError",
     "SubTask", "SubTaskSum", "TaskFrameError", "Team", "ViewerError", "load_scenario", "paper_robot", "run_scenario",
     "simulate",
 ]

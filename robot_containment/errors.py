@@ -132,10 +132,6 @@ class GravityBoundWarning(RobotContainmentWarning):
     """A torque bound is below the model's gravity torque: the paper's Omega < B fails."""
 
 
-class StabilityBoundWarning(RobotContainmentWarning):
-    """phi_max does not satisfy the stability condition (10) along the run."""
-
-
 class DiscreteTimeWarning(RobotContainmentWarning):
     """A gain makes the sampled (digital) closed loop unstable or oscillatory at the given period."""
 
