@@ -1,8 +1,9 @@
 """Expand a study into points (grid x draws) and check every point in the client, before any task runs.
 
 A point is a flat mapping of dotted scenario keys to values plus its kind, sample index and seed.
-Its `key` is a hash of the package version, the scenario text, the study's overrides and the point's
-parameters: a stored result is reused only for exactly the same computation.
+Its `key` is a hash of the package version, the scenario's table (with `extends` resolved, so that
+editing a base scenario changes it), the study's overrides and the point's parameters: a stored
+result is reused only for exactly the same computation.
 
 Random draws are reproducible point by point: point i of a study with seed s draws from the seed
 sequence (s, i), and each (key, robot) from its own child generator, so adding samples or keys does
@@ -15,7 +16,6 @@ import copy
 import hashlib
 import itertools
 import json
-import tomllib
 import zlib
 from dataclasses import dataclass
 from typing import Any
@@ -58,7 +58,7 @@ class Point:
         sample: The draw's index, or None.
         seed: The draw's seed (from the study seed and the sample index), or None.
         params: Dotted scenario key -> value, in application order.
-        key: Hash of the package version, scenario text, overrides and params.
+        key: Hash of the package version, scenario table, overrides and params.
     """
 
     index: int
@@ -118,11 +118,11 @@ def _render(path: list[str | int]) -> str:
     return out
 
 
-def scenario_data(text: str, overrides: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
-    """The raw scenario data of one point: the scenario text, then the overrides, then the params.
+def scenario_data(table: dict[str, Any], overrides: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+    """The raw scenario data of one point: the scenario table, then the overrides, then the params.
 
     Args:
-        text: The scenario file's text.
+        table: The scenario's table (`Study.scenario_table`: `extends` resolved); not changed.
         overrides: The study's common overrides.
         params: The point's parameters.
 
@@ -132,7 +132,7 @@ def scenario_data(text: str, overrides: dict[str, Any], params: dict[str, Any]) 
     Raises:
         StudyError: A key cannot be applied (see `apply_key`).
     """
-    data = tomllib.loads(text)
+    data = copy.deepcopy(table)
     for key, value in overrides.items():
         apply_key(data, key, value, label=f"overrides.{key}")
     for key, value in params.items():
@@ -141,7 +141,7 @@ def scenario_data(text: str, overrides: dict[str, Any], params: dict[str, Any]) 
 
 
 def point_key(study: Study, params: dict[str, Any]) -> str:
-    """The hash that names a point's result: package version, scenario text, overrides, params.
+    """The hash that names a point's result: package version, scenario table, overrides, params.
 
     Args:
         study: The study.
@@ -150,7 +150,7 @@ def point_key(study: Study, params: dict[str, Any]) -> str:
     Returns:
         20 hexadecimal digits.
     """
-    blob = json.dumps({"package": __version__, "scenario": study.scenario_text,
+    blob = json.dumps({"package": __version__, "scenario": study.scenario_table,
                        "overrides": list(study.overrides.items()), "params": list(params.items())},
                       separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
@@ -171,7 +171,7 @@ def robot_layout(study: Study) -> list[RobotInfo]:
     """
     from ..scenario.loading import parse_scenario
 
-    data = scenario_data(study.scenario_text, study.overrides, {})
+    data = scenario_data(study.scenario_table, study.overrides, {})
     try:
         scenario = parse_scenario(copy.deepcopy(data), study.scenario_path)
         team = scenario.build_team()
@@ -297,7 +297,7 @@ def validate_points(study: Study, points: list[Point], robots: list[RobotInfo]) 
     """
     from ..scenario.loading import parse_scenario
 
-    base = scenario_data(study.scenario_text, study.overrides, {})
+    base = scenario_data(study.scenario_table, study.overrides, {})
     path = study.scenario_path
 
     def check(params: dict[str, Any], label: str, build: bool) -> None:

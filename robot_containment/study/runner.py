@@ -328,7 +328,7 @@ def run_study(
     if todo:
         by_key = {p.key: p for p in todo}
         shipped = study.scenario_source if study.scenario_source in shipped_scenarios() else ""
-        tasks = [PointTask(p.key, study.scenario_text, str(study.scenario_path), tuple(study.overrides.items()),
+        tasks = [PointTask(p.key, study.scenario_table, str(study.scenario_path), tuple(study.overrides.items()),
                            tuple(p.params.items()), shipped_name=shipped) for p in todo]
         previous = signal.getsignal(signal.SIGTERM)
         try:

@@ -245,7 +245,8 @@ class Study:
         path: The study file (None for text without a file).
         scenario_source: The `scenario` value as written.
         scenario_path: The scenario file that was read.
-        scenario_text: Its text: what each task rebuilds the team from.
+        scenario_table: Its TOML table with `extends` resolved (see `scenario.loading.read_scenario_table`):
+            what each task rebuilds the team from, and what a point's key hashes.
         combine: "product" or "separate" (grid points and draws as two sets).
         overrides: Dotted key -> value, applied to every point.
         grid: Dotted key -> list of values (the product is taken, last key fastest).
@@ -259,7 +260,7 @@ class Study:
     path: Path | None
     scenario_source: str
     scenario_path: Path
-    scenario_text: str
+    scenario_table: dict[str, Any]
     combine: str
     overrides: dict[str, Any]
     grid: dict[str, list[Any]]
@@ -383,7 +384,7 @@ def parse_distribution(path: Path | None, value: Any, key: str, default_per: str
 
 
 def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Study:
-    """Validate a study file's TOML data and read its scenario's text.
+    """Validate a study file's TOML data and read its scenario's table.
 
     Args:
         data: The parsed TOML.
@@ -394,7 +395,8 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
         The `Study`.
 
     Raises:
-        StudyError: The first invalid key, named, with the fix.
+        StudyError: The first invalid key, named, with the fix (an unreadable scenario, or one whose
+            `extends` cannot be resolved, under the key ``scenario``).
     """
     unknown = sorted(set(data) - STUDY_KEYS)
     if unknown:
@@ -405,6 +407,7 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
     if not isinstance(source, str):
         raise _error(path, "scenario", f"expected a string, got {source!r}", source)
     scenario_path = _resolve_scenario(path, source)
+    scenario_table = _read_scenario(path, source, scenario_path)
     combine = data.get("combine", "product")
     if combine not in COMBINE_MODES:
         raise _error(path, "combine", f"{combine!r} is unknown; use one of {list(COMBINE_MODES)}", combine)
@@ -452,7 +455,7 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
         path=path,
         scenario_source=source,
         scenario_path=scenario_path,
-        scenario_text=scenario_path.read_text(),
+        scenario_table=scenario_table,
         combine=combine,
         overrides=overrides,
         grid=grid,
@@ -479,18 +482,32 @@ def _count(grid: dict[str, list[Any]], draws: Draws | None, combine: str) -> int
 
 
 def _resolve_scenario(path: Path | None, source: str) -> Path:
-    from ..scenario.loading import shipped_scenarios
+    """The scenario file of `source`: a shipped name, else a path relative to the study file's folder,
+    else one relative to the working folder (the scenario loader's `_locate` for the last two)."""
+    from ..errors import ScenarioError
+    from ..scenario.loading import _is_file, _locate, shipped_scenarios
 
     shipped = shipped_scenarios()
     if source in shipped:
         return shipped[source]
-    candidates = [Path(source)] if Path(source).is_absolute() else [
-        *([path.parent / source] if path is not None else []), Path(source)]
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate.resolve()
-    raise _error(path, "scenario", f"'{source}' is neither a shipped scenario {sorted(shipped)} nor a file "
-                 "(paths are relative to the study file's folder)", source)
+    if path is not None and not Path(source).is_absolute() and _is_file(path.parent / source):
+        return (path.parent / source).resolve()
+    try:
+        return _locate(source).resolve()
+    except ScenarioError:
+        raise _error(path, "scenario", f"'{source}' is neither a shipped scenario {sorted(shipped)} nor a file "
+                     "(paths are relative to the study file's folder)", source) from None
+
+
+def _read_scenario(path: Path | None, source: str, scenario_path: Path) -> dict[str, Any]:
+    """The scenario's table as the scenario loader reads it (`extends` resolved)."""
+    from ..errors import ScenarioError
+    from ..scenario.loading import read_scenario_table
+
+    try:
+        return read_scenario_table(scenario_path)
+    except ScenarioError as exc:
+        raise _error(path, "scenario", f"the scenario '{source}' is refused: {exc}", source) from exc
 
 
 def _parse_draws(path: Path | None, table: Any) -> Draws:

@@ -1,6 +1,6 @@
-"""The task of one study point: rebuild the team from text inside the worker, run it, return its metrics.
+"""The task of one study point: rebuild the team from plain data inside the worker, run it, return its metrics.
 
-Only plain data crosses the process boundary (`PointTask`: the scenario text, the overrides and the
+Only plain data crosses the process boundary (`PointTask`: the scenario table, the overrides and the
 point's parameters; the returned dict of numbers and strings), never a built robot, controller or
 anything holding raw addresses, sockets or viewers. The run writes no files and opens no viewer.
 
@@ -50,8 +50,8 @@ class PointTask:
 
     Attributes:
         key: The point's hash (see `points.point_key`).
-        scenario_text: The scenario file's text.
-        scenario_path: Where that file is (relative URDF paths resolve against its folder).
+        scenario_table: The scenario's table (`extends` resolved, see `Study.scenario_table`).
+        scenario_path: Where its file is (relative URDF paths resolve against its folder).
         overrides: The study's common overrides, as (dotted key, value) pairs.
         params: The point's parameters, as (dotted key, value) pairs.
         package_version: The client's package version (the worker refuses another).
@@ -60,7 +60,7 @@ class PointTask:
     """
 
     key: str
-    scenario_text: str
+    scenario_table: dict[str, Any]
     scenario_path: str
     overrides: tuple[tuple[str, Any], ...]
     params: tuple[tuple[str, Any], ...]
@@ -86,7 +86,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
         if task.package_version != __version__:
             raise RuntimeError(f"this worker has robot_containment {__version__}, the client {task.package_version}; "
                                "install the same version on every worker")
-        data = scenario_data(task.scenario_text, dict(task.overrides), dict(task.params))
+        data = scenario_data(task.scenario_table, dict(task.overrides), dict(task.params))
         scenario = parse_scenario(data, _scenario_path(task))
         outcome = run_scenario(scenario)
         metrics = outcome_metrics(outcome)

@@ -119,3 +119,49 @@ def test_separate_and_product_combinations(tmp_path: Path) -> None:
     assert len(product) == 6 and {p.kind for p in product} == {"grid+draw"}
     # the same draw is combined with every grid value
     assert product[0].params["follower.lam"] == product[3].params["follower.lam"] == separate[2].params["follower.lam"]
+
+
+def test_a_study_on_a_shipped_scenario_with_extends_runs_as_the_loader_reads_it(tmp_path: Path) -> None:
+    from robot_containment.scenario.loading import load_scenario, parse_scenario
+    from robot_containment.scenario.running import run_scenario
+    from robot_containment.study.tasks import outcome_metrics
+
+    path = tmp_path / "cycle.toml"
+    path.write_text('scenario = "graph-cycle"\n[overrides]\nduration = 0.05\n')  # graph-cycle < graph-sim < paper-sim
+    report = run_study(path, tmp_path / "out", workers=0, figures=False)
+    scenario = load_scenario("graph-cycle")
+    assert report.study.scenario_table == scenario.data
+    assert [r.name for r in report.robots] == [m.name for m in scenario.build_team().members]
+    assert list(report.table["status"]) == ["ok"], report.table["error"][0]
+    direct = outcome_metrics(run_scenario(parse_scenario({**scenario.data, "duration": 0.05}, scenario.path)))
+    names = [f"{r.name}.error_final" for r in report.robots]
+    assert [report.table[name][0] for name in names] == [direct[name] for name in names]
+
+
+def test_a_user_scenario_extending_a_shipped_one_is_keyed_by_its_resolved_table(tmp_path: Path) -> None:
+    (tmp_path / "sub").mkdir()
+    base = tmp_path / "sub" / "base.toml"
+    base.write_text('extends = "paper-sim"\nduration = 0.05\n')
+    (tmp_path / "sub" / "mine.toml").write_text('extends = "base.toml"\ndescription = "mine"\n')
+    path = tmp_path / "study.toml"
+    path.write_text('scenario = "sub/mine.toml"\n[grid]\n"follower.phi" = [0.5, 1.0]\n')
+    study, robots, points = prepare(path)
+    assert study.scenario_table["duration"] == 0.05 and "extends" not in study.scenario_table
+    assert [r.name for r in robots] == ["L1", "L2", "L3", "F"] and len(points) == 2
+    first = run_study(path, tmp_path / "out", workers=0, figures=False)
+    assert first.computed == 2 and list(first.table["status"]) == ["ok", "ok"]
+    assert run_study(path, tmp_path / "out", workers=0, figures=False).computed == 0  # stored points are reused
+    base.write_text('extends = "paper-sim"\nduration = 0.06\n')  # editing the base changes every point's key
+    _, _, edited = prepare(path)
+    assert not {p.key for p in edited} & {p.key for p in points}
+    assert run_study(path, tmp_path / "out", workers=0, figures=False).computed == 2
+
+
+def test_a_scenario_whose_base_is_missing_is_refused_naming_the_study_key(tmp_path: Path) -> None:
+    (tmp_path / "mine.toml").write_text('extends = "no-such-base"\n')
+    path = tmp_path / "study.toml"
+    path.write_text('scenario = "mine.toml"\n')
+    with pytest.raises(StudyError, match="scenario: the scenario 'mine.toml' is refused: .*extends: scenario "
+                       "'no-such-base' is neither a shipped scenario") as info:
+        load_study(path)
+    assert info.value.key == "scenario"
