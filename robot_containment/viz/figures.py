@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 
 from ..analysis.metrics import HULL_TOLERANCE, hull_distance, hull_edges, hull_polygon
 from ..sim.result import Result, RobotLog
-from .palette import member_color
+from .palette import role_colors
 
 HULL_TIMES = (0.0, 2.0, 5.0, 10.0, 20.0)  # [s] instants of the hull snapshots
 PROJECTIONS = ((0, 1), (0, 2), (1, 2))  # x-y, x-z, y-z
@@ -50,12 +50,7 @@ def _leaders(result: Result) -> list[RobotLog]:
 
 def _colors(result: Result) -> dict[str, tuple[float, ...]]:
     """Each robot's colour: leaders and followers numbered in order of appearance."""
-    counts = {"leader": 0, "follower": 0}
-    colors: dict[str, tuple[float, ...]] = {}
-    for log in result.robots:
-        colors[log.name] = member_color(counts[log.role], log.role == "follower")
-        counts[log.role] += 1
-    return colors
+    return dict(zip((log.name for log in result.robots), role_colors([log.role for log in result.robots])))
 
 
 def hull_times(result: Result, times: Sequence[float] = HULL_TIMES) -> list[float]:
