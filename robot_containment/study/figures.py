@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.metrics import HULL_TOLERANCE
 from .points import RobotInfo
 from .spec import Study
 from .store import StudyStore
@@ -259,7 +260,7 @@ def _histogram_figure(rows: Any, metrics: list[tuple[str, str]]) -> Any:
         ax.set_xlabel(label + (f"  ({never} never)" if never else ""))
         ax.set_ylabel("points")
         if ".hull_distance" in column:
-            ax.axvline(1e-3, color=OUTSIDE_COLOR, lw=1, label="1 mm")
+            ax.axvline(HULL_TOLERANCE, color=OUTSIDE_COLOR, lw=1, label="1 mm")
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[n:]:
@@ -304,7 +305,7 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
         elif panel == "hist" and follower is not None and f"{follower.name}.hull_distance_final" in draws.columns:
             values = draws[f"{follower.name}.hull_distance_final"].to_numpy(dtype=float)
             ax.hist(values * 1e3, bins=20, color=INSIDE_COLOR)
-            ax.axvline(1.0, color=OUTSIDE_COLOR, lw=1, label="1 mm")
+            ax.axvline(1e3 * HULL_TOLERANCE, color=OUTSIDE_COLOR, lw=1, label="1 mm")
             ax.set_xlabel("follower's final distance to the hull [mm]")
             ax.set_ylabel("random plants")
             ax.legend(fontsize=7)

@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import StudyError
+from ..scenario.schema import NAME
 
 STUDY_KEYS = {"name", "description", "scenario", "combine", "overrides", "grid", "draws", "metrics"}
 DRAW_KEYS = {"samples", "seed", "robots", "plant", "keys"}
@@ -447,7 +448,7 @@ def parse_study(data: dict[str, Any], path: Path | None, text: str = "") -> Stud
     if count > MAX_POINTS:
         raise _error(path, "grid", f"the study has {count} points (more than {MAX_POINTS}); split it into several studies", count)
     name = data.get("name", path.stem if path is not None else "study")
-    if not isinstance(name, str) or not re.match(r"^[A-Za-z0-9][A-Za-z0-9._-]*$", name):
+    if not isinstance(name, str) or not NAME.match(name):
         raise _error(path, "name", f"{name!r} must be letters, digits, '.', '_' or '-' (it names the output folder)", name)
     return Study(
         name=name,

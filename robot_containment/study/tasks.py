@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..analysis.metrics import HULL_TOLERANCE as HULL_TOLERANCE_M  # [m] "outside the hull": farther than this
 
-HULL_TOLERANCE_M = 1e-3
 ROBOT_METRICS = ("error_final", "error_rms_second_half", "error_max_second_half", "max_commanded_torque",
                  "saturated_fraction", "first_unsaturated_s", "joint_limit_violation", "min_manipulability",
                  "stability_margin_after_1s")
