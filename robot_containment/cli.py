@@ -38,7 +38,6 @@ from .errors import (
     OutputError,
     RobotContainmentError,
     RobotContainmentWarning,
-    ScenarioError,
 )
 from .scenario.loading import Scenario, load_scenario, shipped_scenarios
 from .scenario.running import RunOutcome, run_scenario
@@ -318,11 +317,8 @@ def _member_keys(scenario: Scenario, team: Team) -> list[str]:
 
 
 def _side_by_side(scenario: Scenario) -> float:
-    value = scenario.viewer.get("side_by_side", 0.0)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ScenarioError(f"{scenario.path}: viewer.side_by_side: expected a distance in metres, got {value!r}; "
-                            f"e.g. side_by_side = 0.5", path=scenario.path, key="viewer.side_by_side", value=value)
-    return float(value)
+    """The scenario's `viewer.side_by_side` [m] (0 when absent; `load_scenario` checked it)."""
+    return float(scenario.viewer.get("side_by_side", 0.0))
 
 
 def _interrupted(code_for: int | None) -> int:
