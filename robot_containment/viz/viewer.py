@@ -457,37 +457,14 @@ def _desired_point(reference: Reference, t: float) -> np.ndarray:
     return reference.sample(t)[0]
 
 
-def _followers(team: Team) -> list[Follower]:
-    """The team's followers: `team.followers` (graph teams) or `[team.follower]` (one follower)."""
-    followers = getattr(team, "followers", None)
-    if followers is None:
-        follower = getattr(team, "follower", None)
-        followers = [] if follower is None else [follower]
-    return list(followers)
-
-
-def _roles(team: Team) -> list[str]:
-    followers = _followers(team)
-    roles = []
-    for member in team.members:
-        role = getattr(member, "role", None)
-        roles.append(role if role in ("leader", "follower") else
-                     "follower" if any(member is f for f in followers) else "leader")
-    return roles
-
-
-def _follower_target(team: Any, follower: Any, qs: Sequence[np.ndarray], t: float) -> np.ndarray:
+def _follower_target(team: Team, follower: Follower, qs: Sequence[np.ndarray], t: float) -> np.ndarray:
     """A follower's target point (task coordinates) at t for the configurations qs (team order).
 
-    X_ref,i = sum_j a_ij(t) X_j of its neighbours' *actual* task points (SPEC section 2; the graph
-    team's `reference_point`); a team without it (one follower over the leaders) gives
-    sum_z a_z(t) X_Lz. The one place the viewer asks the team for a target.
+    X_ref,i = sum_j a_ij(t) X_j of its neighbours' *actual* task points (SPEC section 2; the
+    team's `reference_point`). The one place the viewer asks the team for a target.
     """
     points = {m.name: m.robot.task_position(q) for m, q in zip(team.members, qs)}
-    reference_point = getattr(team, "reference_point", None)
-    if reference_point is not None:
-        return np.asarray(reference_point(follower.name, points, t), dtype=float)
-    return follower.weights.sample(t)[0] @ np.array([points[leader.name] for leader in team.leaders])
+    return np.asarray(team.reference_point(follower.name, points, t), dtype=float)
 
 
 class ContainmentViewer(Viewer):
@@ -500,7 +477,7 @@ class ContainmentViewer(Viewer):
     def __init__(self, team: Team, *, zmq_url: str | None = None, side_by_side: float = 0.0,
                  duration: float = 20.0, camera_direction: Sequence[float] | None = None) -> None:
         """Args:
-            team: The team (`members`, `leaders`, `follower` or `followers`).
+            team: The team.
             zmq_url: Attach to a meshcat server you run; None starts our own (127.0.0.1).
             side_by_side: [m] Draw robot k at y = k * side_by_side (planar teams in one plane).
             duration: [s] Span of the leaders' desired paths drawn.
@@ -513,7 +490,7 @@ class ContainmentViewer(Viewer):
         """
         self.team = team
         members = list(team.members)
-        roles = _roles(team)
+        roles = team.roles
         offsets = [np.array([0.0, k * side_by_side, 0.0]) for k in range(len(members))]
         super().__init__([m.robot for m in members], zmq_url=zmq_url, names=[m.name for m in members], roles=roles,
                          offsets=offsets)
@@ -522,7 +499,7 @@ class ContainmentViewer(Viewer):
         leaders = [LeaderDrawing(m.name, self._index(m), colors[self._index(m)],
                                  partial(_desired_point, m.reference) if m.reference is not None else None)
                    for m in team.leaders]
-        self.followers = _followers(team)
+        self.followers = list(team.followers)
         self.planes: list[TaskPlane] = []
         followers_of: dict[Any, list[Any]] = {}
         anchors: list[Member] = [*self.followers] or list(team.leaders[:1])
