@@ -129,8 +129,7 @@ def write_figures(store: StudyStore, table: Any, study: Study, robots: list[Robo
     grid_rows = ok[ok["kind"].isin(["grid", "grid+draw"])]
     grid_keys = [k for k in study.grid if f"param:{k}" in ok.columns and _numeric(ok[f"param:{k}"])]
     if len(grid_rows) and grid_keys:
-        fig, _ = _grid_figure(grid_rows, grid_keys, metrics)
-        files.append(_save(store, fig, "grid.png"))
+        files.append(_save(store, _grid_figure(grid_rows, grid_keys, metrics), "grid.png"))
     draw_rows = ok[ok["kind"].isin(["draw", "grid+draw"])]
     sizes = perturbation_sizes(draw_rows, study, robots) if len(draw_rows) else {}
     if len(draw_rows):
@@ -151,15 +150,14 @@ def _numeric(series: Any) -> bool:
     return True
 
 
-def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> tuple[Any, Any]:
+def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> Any:
     plt = _pyplot()
     n = len(metrics)
     cols = min(n, 3)
     fig, axes = plt.subplots(math.ceil(n / cols), cols, figsize=(4.6 * cols, 3.6 * math.ceil(n / cols)), squeeze=False)
-    heat = None
     for ax, (column, label) in zip(axes.flat, metrics):
         if len(keys) == 2:
-            heat = _heatmap(ax, rows, keys, column, label)
+            _heatmap(ax, rows, keys, column, label)
         else:
             for key in keys if len(keys) > 1 else keys[:1]:
                 grouped = rows.groupby(f"param:{key}")[column]
@@ -176,7 +174,7 @@ def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> 
         ax.axis("off")
     fig.suptitle("grid: metrics against " + " x ".join(keys))
     fig.tight_layout()
-    return fig, heat
+    return fig
 
 
 def _heatmap(ax: Any, rows: Any, keys: list[str], column: str, label: str) -> Any:
