@@ -346,8 +346,9 @@ def run_study(
                 on_executor(executor)
             progress = StudyProgress(len(todo), stream, study.name)
             for result in executor.run(tasks):
-                point = by_key[result["key"]]
-                store.put(_record(study, point, result["metrics"]))
+                record = _record(study, by_key[result["key"]], result["metrics"])
+                store.put(record)
+                stored[record["key"]] = record
                 report.computed += 1
                 progress.update(result["metrics"].get("status") != "ok")
         except KeyboardInterrupt:
@@ -363,8 +364,7 @@ def run_study(
                     signal.signal(signal.SIGTERM, signal.SIG_DFL)
                 except ValueError:
                     pass
-    records = store.load()
-    report.table = build_table(study, points, records, robots)
+    report.table = build_table(study, points, stored, robots)  # the records loaded above and those put since
     report.failed = int((report.table["status"] != "ok").sum())
     report.files += write_table(store, report.table, csv)
     if figures:
