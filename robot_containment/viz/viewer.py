@@ -276,9 +276,14 @@ class Viewer:
 
     def _make_frame(self, t: float, q: Any, transforms: Mapping[str, np.ndarray] | None,
                     markers: Mapping[str, ArrayLike] | None, data: dict[str, Any] | None = None) -> Frame:
+        return self._frame(t, self._configurations(q), transforms, markers, data)
+
+    def _frame(self, t: float, qs: list[np.ndarray], transforms: Mapping[str, np.ndarray] | None,
+               markers: Mapping[str, ArrayLike] | None, data: dict[str, Any] | None = None) -> Frame:
+        """A frame of configurations that `_configurations` returned (copied here)."""
         if not math.isfinite(t):
             raise StateError(f"t = {t} s must be finite", key="t", value=t)
-        qs = [x.copy() for x in self._configurations(q)]
+        qs = [x.copy() for x in qs]
         extra = {path: np.asarray(T, dtype=float) for path, T in (transforms or {}).items()}
         for name, p in (markers or {}).items():
             if name not in self._markers:
@@ -562,13 +567,13 @@ class ContainmentViewer(Viewer):
             markers: Marker name -> (x, y, z) [m].
         """
         qs = self._configurations(q)
-        self._show(self._make_frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}), trace)
+        self._show(self._frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}), trace)
 
     def record(self, t: float, q: Any, *, transforms: Mapping[str, np.ndarray] | None = None,
                markers: Mapping[str, ArrayLike] | None = None) -> None:
         """Keep a frame of the team (q in team order) for `save_html`; the targets are computed live."""
         qs = self._configurations(q)
-        self._frames.append(self._make_frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}))
+        self._frames.append(self._frame(t, qs, transforms, markers, {"targets": self._targets(qs, t)}))
 
     def show_result(self, result: Result, k: int) -> None:
         """Show logged row k of a `Result` (the followers' targets from their logged references)."""
