@@ -285,7 +285,8 @@ def validate_points(study: Study, points: list[Point], robots: list[RobotInfo]) 
 
     Each grid key and each drawn key is first tried alone (so that a refusal names the study key),
     then every point is parsed, and the teams of up to `FULL_BUILD_LIMIT` points are built
-    (beyond that: one point per grid value and the first draw).
+    (beyond that: one point per grid value and the first draw). A point whose parameters (in the
+    same order) were already built by the checks of one key is not checked again.
 
     Args:
         study: The study.
@@ -299,6 +300,7 @@ def validate_points(study: Study, points: list[Point], robots: list[RobotInfo]) 
 
     base = scenario_data(study.scenario_table, study.overrides, {})
     path = study.scenario_path
+    built: set[str] = set()  # the parameter sets whose team was built (repr of their ordered items)
 
     def check(params: dict[str, Any], label: str, build: bool) -> None:
         data = copy.deepcopy(base)
@@ -317,6 +319,8 @@ def validate_points(study: Study, points: list[Point], robots: list[RobotInfo]) 
                 shown = shown[:300] + "..."
             raise StudyError(f"{study.path}: {label}: the scenario refuses {shown}: {exc}; fix the study key or its value",
                              key=label, value=params) from exc
+        if build:
+            built.add(repr(list(params.items())))
 
     for key, values in study.grid.items():
         _check_defaults_key(study, base, key)
@@ -331,7 +335,8 @@ def validate_points(study: Study, points: list[Point], robots: list[RobotInfo]) 
                 check({key: value}, _draw_label(study, key), build=True)
     build_all = len(points) <= FULL_BUILD_LIMIT
     for point in points:
-        check(point.params, f"point {point.index} ({point.kind})", build=build_all)
+        if repr(list(point.params.items())) not in built:
+            check(point.params, f"point {point.index} ({point.kind})", build=build_all)
 
 
 def _draw_label(study: Study, key: str) -> str:
