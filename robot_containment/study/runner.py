@@ -21,6 +21,7 @@ paths resolve against the scenario file's folder on the worker.
 from __future__ import annotations
 
 import abc
+import contextlib
 import io
 import json
 import logging
@@ -37,6 +38,7 @@ from typing import Any
 from .. import __version__
 from ..errors import StudyError
 from ..scenario.loading import shipped_scenarios
+from ..sim.output import interrupt_on_sigterm
 from .points import Point, RobotInfo, expand, robot_layout, validate_points
 from .spec import Study, load_study
 from .store import StudyStore
@@ -330,40 +332,33 @@ def run_study(
         shipped = study.scenario_source if study.scenario_source in shipped_scenarios() else ""
         tasks = [PointTask(p.key, study.scenario_table, str(study.scenario_path), tuple(study.overrides.items()),
                            tuple(p.params.items()), shipped_name=shipped) for p in todo]
-        previous = signal.getsignal(signal.SIGTERM)
-        try:
-            if previous in (signal.SIG_DFL, None):
-                signal.signal(signal.SIGTERM, _raise_interrupt)
-        except ValueError:  # not the main thread
-            previous = None
-        executor: Executor | None = None
-        try:
-            executor = SerialExecutor() if workers == 0 and scheduler is None else DaskExecutor(workers, scheduler)
-            report.dashboard = executor.dashboard
-            if executor.dashboard:
-                print(f"dask dashboard: {executor.dashboard}", file=stream, flush=True)
-            if on_executor is not None:
-                on_executor(executor)
-            progress = StudyProgress(len(todo), stream, study.name)
-            for result in executor.run(tasks):
-                record = _record(study, by_key[result["key"]], result["metrics"])
-                store.put(record)
-                stored[record["key"]] = record
-                report.computed += 1
-                progress.update(result["metrics"].get("status") != "ok")
-        except KeyboardInterrupt:
-            report.interrupted = True
-            print(f"\ninterrupted: {report.stored_before + report.computed} of {len(points)} points are stored in {folder}; "
-                  "rerun the same command to compute the rest", file=stream)
-            return report
-        finally:
-            if executor is not None:
-                executor.close()
-            if previous in (signal.SIG_DFL, None):
-                try:
-                    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-                except ValueError:
-                    pass
+        # SIGTERM stops the run like Ctrl-C (the points stored so far are kept), unless the caller
+        # handles it (the robot-containment command does, with the same `interrupt_on_sigterm`)
+        default = signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+        with interrupt_on_sigterm() if default else contextlib.nullcontext():
+            executor: Executor | None = None
+            try:
+                executor = SerialExecutor() if workers == 0 and scheduler is None else DaskExecutor(workers, scheduler)
+                report.dashboard = executor.dashboard
+                if executor.dashboard:
+                    print(f"dask dashboard: {executor.dashboard}", file=stream, flush=True)
+                if on_executor is not None:
+                    on_executor(executor)
+                progress = StudyProgress(len(todo), stream, study.name)
+                for result in executor.run(tasks):
+                    record = _record(study, by_key[result["key"]], result["metrics"])
+                    store.put(record)
+                    stored[record["key"]] = record
+                    report.computed += 1
+                    progress.update(result["metrics"].get("status") != "ok")
+            except KeyboardInterrupt:
+                report.interrupted = True
+                print(f"\ninterrupted: {report.stored_before + report.computed} of {len(points)} points are stored in {folder}; "
+                      "rerun the same command to compute the rest", file=stream)
+                return report
+            finally:
+                if executor is not None:
+                    executor.close()
     report.table = build_table(study, points, stored, robots)  # the records loaded above and those put since
     report.failed = int((report.table["status"] != "ok").sum())
     report.files += write_table(store, report.table, csv)
@@ -372,10 +367,6 @@ def run_study(
 
         report.files += write_figures(store, report.table, study, robots)
     return report
-
-
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
 
 
 def _record(study: Study, point: Point, metrics: dict[str, Any]) -> dict[str, Any]:
