@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.metrics import HULL_TOLERANCE
 from .points import RobotInfo
 from .spec import Study
 from .store import StudyStore
@@ -128,8 +129,7 @@ def write_figures(store: StudyStore, table: Any, study: Study, robots: list[Robo
     grid_rows = ok[ok["kind"].isin(["grid", "grid+draw"])]
     grid_keys = [k for k in study.grid if f"param:{k}" in ok.columns and _numeric(ok[f"param:{k}"])]
     if len(grid_rows) and grid_keys:
-        fig, _ = _grid_figure(grid_rows, grid_keys, metrics)
-        files.append(_save(store, fig, "grid.png"))
+        files.append(_save(store, _grid_figure(grid_rows, grid_keys, metrics), "grid.png"))
     draw_rows = ok[ok["kind"].isin(["draw", "grid+draw"])]
     sizes = perturbation_sizes(draw_rows, study, robots) if len(draw_rows) else {}
     if len(draw_rows):
@@ -150,15 +150,14 @@ def _numeric(series: Any) -> bool:
     return True
 
 
-def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> tuple[Any, Any]:
+def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> Any:
     plt = _pyplot()
     n = len(metrics)
     cols = min(n, 3)
     fig, axes = plt.subplots(math.ceil(n / cols), cols, figsize=(4.6 * cols, 3.6 * math.ceil(n / cols)), squeeze=False)
-    heat = None
     for ax, (column, label) in zip(axes.flat, metrics):
         if len(keys) == 2:
-            heat = _heatmap(ax, rows, keys, column, label)
+            _heatmap(ax, rows, keys, column, label)
         else:
             for key in keys if len(keys) > 1 else keys[:1]:
                 grouped = rows.groupby(f"param:{key}")[column]
@@ -175,7 +174,7 @@ def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> 
         ax.axis("off")
     fig.suptitle("grid: metrics against " + " x ".join(keys))
     fig.tight_layout()
-    return fig, heat
+    return fig
 
 
 def _heatmap(ax: Any, rows: Any, keys: list[str], column: str, label: str) -> Any:
@@ -259,7 +258,7 @@ def _histogram_figure(rows: Any, metrics: list[tuple[str, str]]) -> Any:
         ax.set_xlabel(label + (f"  ({never} never)" if never else ""))
         ax.set_ylabel("points")
         if ".hull_distance" in column:
-            ax.axvline(1e-3, color=OUTSIDE_COLOR, lw=1, label="1 mm")
+            ax.axvline(HULL_TOLERANCE, color=OUTSIDE_COLOR, lw=1, label="1 mm")
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[n:]:
@@ -304,7 +303,7 @@ def _overview_figure(study: Study, draws: Any, sizes: dict[str, dict[str, Any]],
         elif panel == "hist" and follower is not None and f"{follower.name}.hull_distance_final" in draws.columns:
             values = draws[f"{follower.name}.hull_distance_final"].to_numpy(dtype=float)
             ax.hist(values * 1e3, bins=20, color=INSIDE_COLOR)
-            ax.axvline(1.0, color=OUTSIDE_COLOR, lw=1, label="1 mm")
+            ax.axvline(1e3 * HULL_TOLERANCE, color=OUTSIDE_COLOR, lw=1, label="1 mm")
             ax.set_xlabel("follower's final distance to the hull [mm]")
             ax.set_ylabel("random plants")
             ax.legend(fontsize=7)
