@@ -11,7 +11,6 @@ model's source (`follower.urdf`) or the robot's table.
 
 from __future__ import annotations
 
-import itertools
 import math
 from pathlib import Path
 from typing import Any, cast
@@ -46,8 +45,6 @@ from ..team.weights import BlendedWeights, ConstantWeights, Weights
 from .schema import (
     FOLLOWER_KEYS,
     LEADER_KEYS,
-    REFERENCE_KEYS,
-    REFERENCE_NEEDS,
     Context,
     RobotSpec,
     ScenarioSpec,
@@ -76,8 +73,9 @@ def build_team(spec: ScenarioSpec, path: Path) -> Team:
     followers: list[Follower] = []
     names = [r.name for r in spec.robots]
     built: list[tuple[RobotSpec, Any]] = []
+    leader_count = len([r for r in spec.robots if r.role == "leader"])
     for robot_spec in spec.robots:
-        member = _build_member(ctx, robot_spec, path, period, names, len([r for r in spec.robots if r.role == "leader"]))
+        member = _build_member(ctx, robot_spec, path, period, names, leader_count)
         (leaders if robot_spec.role == "leader" else followers).append(member)
         built.append((robot_spec, member))
     _check_task_dimensions(ctx, built, bool(followers))
@@ -295,14 +293,12 @@ def _angles(ctx: Context, value: Any, key: str) -> Any:
 
 def _subtask(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -> SubTask:
     if isinstance(value, list):
-        if not value:
-            raise ctx.error(key, "expected one or more sub-task tables")
         tasks = [_subtask(ctx, v, f"{key}[{i}]", robot, q0) for i, v in enumerate(value)]
         weights = [ctx.number(ctx.table(v, f"{key}[{i}]").get("weight", 1.0), f"{key}[{i}].weight", non_negative=True)
                    for i, v in enumerate(value)]
         return SubTaskSum(tasks, weights)
     table = ctx.table(value, key)
-    kind = table.get("type")
+    kind = str(table["type"])
     options = {k: v for k, v in table.items() if k not in ("type", "weight")}
     gain = ctx.number(options.pop("gain", 1.0), f"{key}.gain", non_negative=True)
 
@@ -317,8 +313,6 @@ def _subtask(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -
 
     def barrier() -> SubTask:
         margin = ctx.number(options.pop("margin", 0.02), f"{key}.margin", positive=True)
-        if margin >= 0.5:
-            raise ctx.error(f"{key}.margin", f"margin = {margin} must be below 0.5 (a fraction of the range)", margin)
         return JointLimitBarrierCost.from_robot(robot, gain, margin)
 
     def orientation() -> SubTask:
@@ -347,13 +341,7 @@ def _subtask(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -
         "manipulability": lambda: ManipulabilityCost(robot, gain),
         "orientation": orientation,
     }
-    if not isinstance(kind, str) or kind not in builders:
-        raise ctx.error(f"{key}.type", f"{show(kind)} is unknown; use one of {sorted(builders)}", kind)
-    task = builders[kind]()
-    if options:
-        first = min(options, key=str)
-        raise ctx.error(join(key, first), f"unknown option for sub-task '{kind}'", first)
-    return task
+    return builders[kind]()
 
 
 def _point(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -> np.ndarray:
@@ -386,13 +374,7 @@ def _reference(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray)
 
 def _reference_of(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarray) -> Reference:
     table = dict(ctx.table(value, key))
-    kind = table.pop("type", None)
-    if not isinstance(kind, str) or kind not in REFERENCE_KEYS:
-        raise ctx.error(f"{key}.type", f"{show(kind)} is unknown; use one of {sorted(REFERENCE_KEYS)}", kind)
-    ctx.check_keys(table, REFERENCE_KEYS[kind], key)
-    missing = sorted(REFERENCE_NEEDS[kind] - set(table))
-    if missing:
-        raise ctx.error(f"{key}.{missing[0]}", f"missing for a '{kind}' reference")
+    kind = table.pop("type")
     m = robot.task_dim
     rate = 1.0 if kind == "harmonic" else ctx.number(table.get("rate", 1.0), f"{key}.rate")
     if kind == "constant":
@@ -427,31 +409,19 @@ def _reference_of(ctx: Context, value: Any, key: str, robot: Robot, q0: np.ndarr
         phases[i], phases[j] = phase + math.pi / 2, phase
         return Harmonic(center, amplitude, rate, phases)
     waypoints = table["waypoints"]
-    if not isinstance(waypoints, list) or len(waypoints) < 2:
-        raise ctx.error(f"{key}.waypoints", "expected a list of at least two points", waypoints)
     for i, p in enumerate(waypoints):
         if isinstance(p, list) and len(p) != m:
             raise ctx.error(f"{key}.waypoints[{i}]", f"{len(p)} entries for the {m} task axes ('{robot.task_axes}') of "
                                                      f"robot '{robot.name}'; give every waypoint {m} coordinates [m]", p)
     points = [np.array(ctx.vector(p, f"{key}.waypoints[{i}]", m)) for i, p in enumerate(waypoints)]
     times = ctx.vector(table["times"], f"{key}.times", len(points))
-    if any(b <= a for a, b in itertools.pairwise(times)):
-        raise ctx.error(f"{key}.times", f"{times} must increase strictly", times)
     return MinimumJerk(points, times)
 
 
 def _weights(ctx: Context, value: Any, key: str, count: int) -> Weights:
     if isinstance(value, list):
         return ConstantWeights(ctx.vector(value, key, count, non_negative=True))
-    table = dict(ctx.table(value, key))
-    kind = table.pop("type", None)
-    if kind != "blend":
-        raise ctx.error(f"{key}.type", f"{kind!r} is unknown; give a list of weights or {{ type = \"blend\", start, "
-                                       "end, t0, t1 }", kind)
-    ctx.check_keys(table, {"start", "end", "t0", "t1"}, key)
-    for required in ("start", "end", "t0", "t1"):
-        if required not in table:
-            raise ctx.error(f"{key}.{required}", "missing for blended weights")
+    table = ctx.table(value, key)  # { type = "blend", start, end, t0, t1 } (checked by schema.check_weights)
     return BlendedWeights(ctx.vector(table["start"], f"{key}.start", count, non_negative=True),
                           ctx.vector(table["end"], f"{key}.end", count, non_negative=True),
                           ctx.number(table["t0"], f"{key}.t0"), ctx.number(table["t1"], f"{key}.t1"))
@@ -463,18 +433,5 @@ def _neighbours(ctx: Context, raw: dict[str, Any], key: str, names: list[str], l
         names_of = names[:leaders]
         return tuple(names_of), _weights(ctx, raw["weights"], f"{key}.weights", len(names_of))
     if isinstance(value, dict):
-        if "weights" in raw:
-            raise ctx.error(f"{key}.weights", "the weights are already in neighbours = { name = weight }; remove one")
-        for name in value:
-            if name not in names:
-                raise ctx.error(join(f"{key}.neighbours", name), f"{show(name)} is not a robot of this scenario {names}", name)
         return tuple(value), _weights(ctx, [value[n] for n in value], f"{key}.neighbours", len(value))
-    if not isinstance(value, list) or not value or not all(isinstance(n, str) for n in value):
-        raise ctx.error(f"{key}.neighbours", "expected { name = weight, ... } or a list of robot names with weights",
-                        value)
-    for name in value:
-        if name not in names:
-            raise ctx.error(f"{key}.neighbours", f"'{name}' is not a robot of this scenario {names}", name)
-    if "weights" not in raw:
-        raise ctx.error(f"{key}.weights", f"missing; give {len(value)} weights for the neighbours {value}")
     return tuple(value), _weights(ctx, raw["weights"], f"{key}.weights", len(value))
