@@ -38,6 +38,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
+from ..sim.integrators import INTEGRATORS
+from ..sim.loop import PLANT_ENGINES, whole_ratio
+from ..team.weights import WEIGHT_TOLERANCE
 
 TOP_KEYS = {"name", "description", "duration", "dt", "integrator", "control_period", "leader_acceleration",
             "acceleration_cutoff", "sensor_noise", "control_delay", "plant", "defaults", "leaders", "follower",
@@ -49,9 +52,7 @@ MODEL_KEYS = {"name", "urdf", "example_robot_data", "task_frame", "task_axes", "
 LEADER_KEYS = MODEL_KEYS | CONTROL_KEYS | {"reference"}
 FOLLOWER_KEYS = MODEL_KEYS | CONTROL_KEYS | {"neighbours", "weights"}
 PLANT_KEYS = {"mass_scale", "inertia_scale", "length_scale", "joint_offset", "viscous_friction", "coulomb_friction"}
-INTEGRATORS = ("rk4", "heun", "euler")
 ACCELERATIONS = ("model", "omit", "estimated")
-PLANT_ENGINES = ("pinocchio", "mujoco")
 ANGLE = re.compile(r"^\s*([+-]?)\s*(\d+(?:\.\d*)?)?\s*\*?\s*pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")  # TOML's bare keys: written without quotes
@@ -76,10 +77,6 @@ SUBTASK_OPTIONS = {
     "manipulability": {"gain"},
     "orientation": {"gain", "frame", "target"},
 }
-# Timing: the simulation's own tolerance on "a whole number of steps" (sim/loop.py).
-STEP_TOLERANCE = 1e-9
-# Weights: the team's tolerance on sum a_z = 1 (team/weights.py).
-WEIGHT_SUM_TOLERANCE = 1e-9
 # The plant's scales are perturbations of the URDF's values (Remark 1): a factor in this range.
 PLANT_SCALE_RANGE = (1e-3, 1e3)
 # Every number of a scenario is within +-MAX_NUMBER (SI units: s, m, rad, N m, kg, Hz): beyond it a
@@ -578,7 +575,7 @@ def check_blend_time(ctx: Context, step: float, t0: float, t1: float, key: str) 
 def check_convex(ctx: Context, weights: list[float], key: str) -> None:
     """a_z >= 0 (already checked) and sum a_z = 1 (eq. (4)), to the team's tolerance."""
     total = math.fsum(weights)
-    if not abs(total - 1.0) <= WEIGHT_SUM_TOLERANCE:
+    if not abs(total - 1.0) <= WEIGHT_TOLERANCE:  # the team's tolerance (team/weights.py)
         raise ctx.error(key, f"the weights {weights} sum to {total:.12g}, not 1: not a convex combination (eq. (4)), "
                              "so the follower's target would leave the leaders' hull; scale them to sum to 1", weights)
 
@@ -625,15 +622,14 @@ def check_edges(ctx: Context, robot: RobotSpec, names: list[str], leaders: list[
 # ------------------------------------------------------------------ the top level
 def check_timing(ctx: Context, duration: float, dt: float, period: float | None) -> None:
     """A whole number of steps, and a control period that is a whole multiple of dt (as `simulate` needs)."""
-    ratio = duration / dt
-    steps = round(ratio) if math.isfinite(ratio) else 0
-    if steps < 1 or abs(steps * dt - duration) > STEP_TOLERANCE * max(1.0, duration):
-        hint = f"e.g. duration = {max(steps, 1) * dt:g}" if math.isfinite(ratio) else "a larger dt"
+    if whole_ratio(duration, dt, floor=1.0) is None:  # the simulation's own test (sim/loop.py)
+        ratio = duration / dt
+        hint = f"e.g. duration = {max(round(ratio), 1) * dt:g}" if math.isfinite(ratio) else "a larger dt"
         raise ctx.error("duration", f"{duration:g} s is not a whole number of steps dt = {dt:g} s; adjust one ({hint})",
                         duration)
     if period is not None:
-        ratio = round(period / dt)
-        if ratio < 1 or abs(ratio * dt - period) > STEP_TOLERANCE * period:
+        if whole_ratio(period, dt) is None:
+            ratio = round(period / dt)
             raise ctx.error("control_period", f"{period:g} s is not a whole multiple of dt = {dt:g} s; use e.g. "
                                               f"control_period = {max(ratio, 1) * dt:g}", period)
         if period > duration:
@@ -721,7 +717,7 @@ def parse_spec(data: dict[str, Any], path: Path | str) -> ScenarioSpec:
     for robot in robots:
         if robot.role == "follower":
             check_edges(ctx, robot, names, leader_names)
-    integrator = ctx.choice(data.get("integrator", "rk4"), "integrator", INTEGRATORS)
+    integrator = ctx.choice(data.get("integrator", "rk4"), "integrator", tuple(INTEGRATORS))
     acceleration = ctx.choice(data.get("leader_acceleration", "model"), "leader_acceleration", ACCELERATIONS)
     noise = None
     if "sensor_noise" in data:

@@ -36,6 +36,20 @@ if TYPE_CHECKING:
     from ..team.graph import Team
 
 MEMORY_FRACTION = 0.5  # of the available memory a log may use
+STEP_TOLERANCE = 1e-9  # relative tolerance on "a whole number of steps dt"
+PLANT_ENGINES = ("pinocchio", "mujoco")  # the `plant` choices of `simulate`
+
+
+def whole_ratio(x: float, dt: float, *, floor: float = 0.0) -> int | None:
+    """x / dt rounded, when x [s] is a whole number (>= 1) of steps dt [s] to within
+    STEP_TOLERANCE * max(floor, x); else None (also when x / dt is not finite)."""
+    ratio = x / dt
+    if not math.isfinite(ratio):
+        return None
+    n = round(ratio)
+    if n < 1 or abs(n * dt - x) > STEP_TOLERANCE * max(floor, x):
+        return None
+    return n
 
 
 def _positive(value: Any, name: str) -> float:
@@ -124,8 +138,8 @@ def simulate(
     if not duration / dt < 1e12:
         raise ConfigurationError(f"duration / dt = {duration / dt:g} steps is beyond 1e12; give a larger dt or a shorter "
                                  "duration", key="duration", value=duration)
-    steps = int(round(duration / dt))
-    if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
+    steps = whole_ratio(duration, dt, floor=1.0)
+    if steps is None:
         raise ConfigurationError(f"duration {duration} s is not a whole number of steps dt = {dt} s; adjust one",
                                  key="duration", value=duration)
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
@@ -134,10 +148,11 @@ def simulate(
     ratio = None
     if control_period is not None:
         control_period = _positive(control_period, "control_period")
-        ratio = int(round(control_period / dt))
-        if ratio < 1 or abs(ratio * dt - control_period) > 1e-9 * control_period:
+        ratio = whole_ratio(control_period, dt)
+        if ratio is None:
+            nearest = int(round(control_period / dt))
             raise ConfigurationError(
-                f"control period {control_period} s must be a whole multiple of dt = {dt} s (e.g. {max(ratio, 1) * dt:g})",
+                f"control period {control_period} s must be a whole multiple of dt = {dt} s (e.g. {max(nearest, 1) * dt:g})",
                 key="control_period", value=control_period)
     logged = list(range(0, steps + 1, log_every))
     if logged[-1] != steps:
@@ -149,7 +164,7 @@ def simulate(
             f"the log of {rows} steps needs {_size(needed)}, more than half the {_size(available)} available; log fewer "
             f"steps (log_every={int(math.ceil(needed / (MEMORY_FRACTION * available))) * log_every} or more), a larger dt "
             "or a shorter duration", key="log_every", value=needed)
-    if plant not in ("pinocchio", "mujoco"):
+    if plant not in PLANT_ENGINES:
         raise ConfigurationError(f"plant = {plant!r}; use 'pinocchio' or 'mujoco'", key="plant", value=plant)
     start = time.perf_counter()
     if plant == "mujoco":
