@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike
 from ..errors import ConfigurationError, StateError
 
 
-def _positive(value: float, name: str, unit: str) -> float:
+def positive_number(value: float, name: str, unit: str) -> float:
     """`value` as a positive, finite float.
 
     Raises:
@@ -65,7 +65,7 @@ class SignalEstimator(abc.ABC):
             raise ConfigurationError(f"{type(self).__name__}: size = {size!r} must be a positive integer (channels)",
                                      key="size", value=size)
         self.size = int(size)
-        self.period = _positive(period, "period", "s")
+        self.period = positive_number(period, "period", "s")
 
     @abc.abstractmethod
     def reset(self, x: ArrayLike | None = None, estimate: ArrayLike | None = None) -> None:
@@ -115,7 +115,7 @@ class DerivativeEstimator(SignalEstimator):
 
     def __init__(self, size: int, period: float, cutoff_hz: float | None) -> None:
         super().__init__(size, period)
-        self.cutoff_hz = None if cutoff_hz is None else _positive(cutoff_hz, "cutoff_hz", "Hz")
+        self.cutoff_hz = None if cutoff_hz is None else positive_number(cutoff_hz, "cutoff_hz", "Hz")
         self._rate = math.inf if self.cutoff_hz is None else 2.0 * math.pi * self.cutoff_hz  # 1 / T_c [1/s]
         self._previous = np.zeros(self.size)
         self._estimate = np.zeros(self.size)

@@ -64,6 +64,7 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike
 
 from ..control.controller import Controller
+from ..control.estimation import positive_number
 from ..control.shaping import CommandShaper
 from ..errors import ConfigurationError, StateError
 
@@ -362,13 +363,7 @@ class ControlLoop:
         clock: Callable[[], float] = time.perf_counter,
         sleep: Callable[[float], Any] = time.sleep,
     ) -> None:
-        try:
-            rate = float(rate_hz)
-        except (TypeError, ValueError):
-            rate = math.nan
-        if not 0.0 < rate < math.inf:
-            raise ConfigurationError(f"rate_hz = {rate_hz!r} must be a positive, finite number [Hz]",
-                                     key="rate_hz", value=rate_hz)
+        rate = positive_number(rate_hz, "rate_hz", "Hz")
         if watchdog not in ("hold", "zero"):
             raise ConfigurationError(f"watchdog = {watchdog!r}; use 'hold' (repeat the previous torque) or 'zero'",
                                      key="watchdog", value=watchdog)
