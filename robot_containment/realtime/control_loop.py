@@ -120,7 +120,6 @@ class ControllerTarget(LoopTarget):
                 f"the reference {reference!r} has no sample(t) -> (x, xd, xdd) method; give a Reference "
                 "(e.g. Circle, Harmonic, Constant)", key="reference", value=reference)
         self.controller, self.reference = controller, reference
-        self.last_step = controller.step  # the last ControlStep (views overwritten by each compute)
 
     @property
     def dofs(self) -> list[int]:
@@ -286,8 +285,8 @@ class LoopLog:
 class _Recorder:
     """Rows of a LoopLog, growing; `finish` trims them into the log."""
 
-    def __init__(self, robots: int, capacity: int) -> None:
-        self.n, self.capacity, self.robots = 0, capacity, robots
+    def __init__(self, capacity: int) -> None:
+        self.n, self.capacity = 0, capacity
         self.scalars = {name: _Growing((), dtype, capacity) for name, dtype in (
             ("cycle", np.int64), ("t", float), ("wake", float), ("latency", float), ("compute", float),
             ("busy", float), ("late", bool), ("skipped", np.int64))}
@@ -432,7 +431,7 @@ class ControlLoop:
                 s.reset()
         log = LoopLog(rate_hz=self.rate_hz, watchdog=self.watchdog, late_after=self.late_after)
         self.log = log
-        recorder = _Recorder(len(self.dofs), min(limit, 1 << 20) if limit is not None else 4096)
+        recorder = _Recorder(min(limit, 1 << 20) if limit is not None else 4096)
         try:
             self._cycles(limit, recorder)
             log.stop_reason = "stopped" if self._stop_requested else "completed"
