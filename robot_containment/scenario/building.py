@@ -117,7 +117,7 @@ def _check_task_dimensions(ctx: Context, built: list[tuple[RobotSpec, Any]], con
                 "containment needs the same number of task axes for every robot"), member.robot.task_axes)
 
 
-def _is_file(path: Path) -> bool:
+def is_file(path: Path) -> bool:
     """`path.is_file()`, False for names the system refuses (too long, embedded NUL)."""
     try:
         return path.is_file()
@@ -128,7 +128,7 @@ def _is_file(path: Path) -> bool:
 def resolve_urdf(ctx: Context, value: str, key: str, path: Path) -> Path:
     """A URDF path: as given, next to the scenario, or in the shipped urdf/ folder."""
     for candidate in (Path(value), path.parent / value, shipped_urdf_dir() / value):
-        if _is_file(candidate):
+        if is_file(candidate):
             return candidate
     raise ctx.error(key, f"URDF {show(value)} not found (looked in the working folder, next to the scenario and in the "
                          "shipped urdf/); fix the path", value)

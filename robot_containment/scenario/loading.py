@@ -14,7 +14,7 @@ from typing import Any
 
 from ..errors import ScenarioError
 from ..team.graph import Team
-from .building import build_team
+from .building import build_team, is_file
 from .schema import ScenarioSpec, one_line, parse_spec, show
 
 MAX_FILE_BYTES = 10 * 2**20  # a scenario is a small text file
@@ -82,14 +82,6 @@ MERGED_TABLES = ("defaults", "viewer")  # merged key by key under `extends`; oth
 EXCLUSIVE = {"follower": "followers", "followers": "follower"}
 
 
-def _is_file(path: Path) -> bool:
-    """`path.is_file()`, False for names the system refuses (too long, embedded NUL)."""
-    try:
-        return path.is_file()
-    except (OSError, ValueError):
-        return False
-
-
 def _locate(source: str | Path, relative_to: Path | None = None) -> Path:
     """The file of a scenario name or path (`relative_to`: the file whose `extends` names it).
 
@@ -101,9 +93,9 @@ def _locate(source: str | Path, relative_to: Path | None = None) -> Path:
     if str(source) in shipped:
         return shipped[str(source)]
     path = Path(source)
-    if relative_to is not None and not path.is_absolute() and not _is_file(path):
+    if relative_to is not None and not path.is_absolute() and not is_file(path):
         path = relative_to.parent / path
-    if not _is_file(path):
+    if not is_file(path):
         where = f"{relative_to}: extends: " if relative_to is not None else ""
         raise ScenarioError(f"{where}scenario {show(str(source))} is neither a shipped scenario {sorted(shipped)} nor "
                             "a file; give a shipped name or the path of a scenario file", path=relative_to or path,
