@@ -83,12 +83,12 @@ def accuracy(result: Result, tolerance: float = TOLERANCE) -> Accuracy:
     k = int(np.argmax(residual)) if residual.size else 0
     worst = float(residual[k]) if residual.size else 0.0
     relative = worst / max(float(result.V[0]), V_FLOOR)
-    applicable = bool(getattr(result, "balance_exact", True))
+    applicable = bool(result.balance_exact)
     ok = bool(relative <= tolerance) or not applicable
     suggested = None
     if not ok:
-        order = max(1, int(getattr(result, "order", 1)))
+        order = max(1, int(result.order))
         factor = min(0.5, max(0.125, (0.1 * tolerance / relative) ** (1.0 / order)))
         suggested = float(result.dt * factor)
     return Accuracy(worst, relative, tolerance, ok, suggested, float(result.t[k]) if residual.size else 0.0,
-                    float(damped.mean()) if damped.size else 0.0, applicable, getattr(result, "balance_note", ""))
+                    float(damped.mean()) if damped.size else 0.0, applicable, result.balance_note)
