@@ -73,8 +73,8 @@ class Result:
     @property
     def balance_residual(self) -> np.ndarray:
         """V(t) - V(0) + integral of the dissipation - jumps at guard switches: 0 along exact solutions (15)."""
-        V = self.V
-        return V - V[0] + sum(r.dissipation_integral for r in self.robots) - (self.storage_jumps - self.storage_jumps[0])
+        V, jumps = self.V, self.storage_jumps
+        return V - V[0] + sum(r.dissipation_integral for r in self.robots) - (jumps - jumps[0])
 
     def robot(self, name: str) -> RobotLog:
         """The log of robot `name`."""
