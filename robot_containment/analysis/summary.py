@@ -18,10 +18,18 @@ from .stability import stability_bounds
 from .storage import accuracy
 
 if TYPE_CHECKING:
-    from ..sim.result import Result
+    from ..sim.result import Result, RobotLog
 
 SUMMARY_TIMES = (0.0, 1.0, 2.0, 5.0, 10.0, 20.0)  # [s] times of `error_norm_at`
 LIMIT_TOLERANCE = 0.01  # [rad or m] a joint this far past its URDF limit is flagged
+
+
+def limit_violation(log: RobotLog) -> tuple[np.ndarray, int, str]:
+    """How far each joint went past its URDF limits over the run [rad or m] (0 inside them), the
+    index of the worst joint and its name ("#<j + 1>" when the log has no joint names)."""
+    violation = np.maximum(np.maximum(log.lower_limit - log.q.min(axis=0), log.q.max(axis=0) - log.upper_limit), 0.0)
+    j = int(np.argmax(violation))
+    return violation, j, log.joint_names[j] if log.joint_names else f"#{j + 1}"
 
 
 def _error_norm_at(t: np.ndarray, e: np.ndarray) -> dict[str, float]:
@@ -86,9 +94,8 @@ def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) ->
     robots = []
     flags: list[dict[str, Any]] = []
     for member, log in zip(team.members, result.robots):
-        saturated = np.abs(log.tau_cmd) > log.torque_limit
-        lower, upper = log.lower_limit, log.upper_limit
-        violation = np.maximum(np.maximum(lower - log.q.min(axis=0), log.q.max(axis=0) - upper), 0.0)
+        saturated = member.controller.saturation.saturated(log.tau_cmd)
+        violation, j, joint = limit_violation(log)
         bound, bound_after = stability_bounds(member, log, t, after=(0.0, min(1.0, float(t[-1]))))
         if not bound_after["satisfied"]:
             if bound_after["B_min"] <= bound_after["Omega_max"]:
@@ -102,8 +109,6 @@ def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) ->
                 f"(bound {bound_after['bound']:.3g} after t = {bound_after['after_s']:g} s); (10) is sufficient, not "
                 f"necessary: {advice}")})
         if violation.max() > LIMIT_TOLERANCE:
-            j = int(np.argmax(violation))
-            joint = log.joint_names[j] if log.joint_names else f"#{j + 1}"
             flags.append({"kind": "joint_limit", "robot": log.name, "message": (
                 f"robot '{log.name}': joint '{joint}' went {violation[j]:.3g} rad past its URDF limit")})
         active = log.limit_active != 0

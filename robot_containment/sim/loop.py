@@ -22,10 +22,8 @@ import warnings
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from ..analysis.storage import accuracy
-from ..analysis.summary import LIMIT_TOLERANCE
+from ..analysis.summary import LIMIT_TOLERANCE, limit_violation
 from ..errors import AccuracyWarning, ConfigurationError, JointLimitWarning
 from .engine import MODE_CONTINUOUS, MODE_HOLD, TeamEngine
 from .integrators import Integrator, make_integrator
@@ -228,10 +226,8 @@ def _integrate(team: Team, steps: int, dt: float, method: Integrator, ratio: int
 def _warn_limit_violations(result: Result) -> None:
     """A `JointLimitWarning` per robot whose joints went more than LIMIT_TOLERANCE past their URDF limits."""
     for log in result.robots:
-        excess = np.maximum(np.maximum(log.lower_limit - log.q.min(axis=0), log.q.max(axis=0) - log.upper_limit), 0.0)
+        excess, j, joint = limit_violation(log)
         if excess.max() > LIMIT_TOLERANCE:
-            j = int(np.argmax(excess))
-            joint = log.joint_names[j] if log.joint_names else f"#{j + 1}"
             warnings.warn(JointLimitWarning(
                 f"robot '{log.name}': joint '{joint}' went {excess[j]:.3g} rad past its URDF limit during the run (no "
                 "limit guard, or gains too fast for the step: see DiscreteTimeWarning)", robot=log.name, joint=joint,
