@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..team.graph import closed_form_points, coupling_matrices
 from .metrics import HULL_TOLERANCE, first_unsaturated, hull_distance, settle_time
 from .stability import stability_bounds
 from .storage import accuracy
@@ -49,17 +50,9 @@ def closed_form_targets(result: Result) -> dict[str, np.ndarray]:
     if not followers:
         return {}
     rows, m = len(result.t), result.leaders[0].X.shape[1]
-    A_FL = np.zeros((rows, len(followers), len(leaders)))
-    A_FF = np.zeros((rows, len(followers), len(followers)))
-    for i, name in enumerate(followers):
-        for k, neighbour in enumerate(result.neighbours[name]):
-            w = result.weights[name][:, k]
-            if neighbour in leaders:
-                A_FL[:, i, leaders.index(neighbour)] = w
-            else:
-                A_FF[:, i, followers.index(neighbour)] = w
+    A_FL, A_FF = coupling_matrices(leaders, followers, result.neighbours, result.weights)
     X_L = np.stack([r.X for r in result.leaders], axis=1)  # (rows, leaders, m)
-    targets = np.linalg.solve(np.eye(len(followers))[None] - A_FF, A_FL @ X_L)
+    targets = closed_form_points(A_FL, A_FF, X_L)
     assert targets.shape == (rows, len(followers), m)
     return {name: targets[:, i] for i, name in enumerate(followers)}
 

@@ -49,6 +49,41 @@ ACCELERATIONS = ("model", "omit", "estimated")
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
+def coupling_matrices(leaders: Sequence[str], followers: Sequence[str], neighbours: Mapping[str, Sequence[str]],
+                      weights: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(A_FL, A_FF): each follower's weights on the leaders and on the followers.
+
+    Args:
+        leaders: The leaders' names, in team order.
+        followers: The followers' names, in team order.
+        neighbours: Per follower, its neighbours' names.
+        weights: Per follower, its weights over its neighbours, shape (..., len(neighbours)); the
+            leading shape (one instant, or one row per logged step) is the same for every follower.
+
+    Returns:
+        A_FL of shape (..., followers, leaders) and A_FF of shape (..., followers, followers).
+    """
+    lead = np.shape(weights[followers[0]])[:-1] if followers else ()
+    A_FL = np.zeros((*lead, len(followers), len(leaders)))
+    A_FF = np.zeros((*lead, len(followers), len(followers)))
+    leader_index = {name: k for k, name in enumerate(leaders)}
+    follower_index = {name: k for k, name in enumerate(followers)}
+    for i, follower in enumerate(followers):
+        w = np.asarray(weights[follower])
+        for k, neighbour in enumerate(neighbours[follower]):
+            if neighbour in leader_index:
+                A_FL[..., i, leader_index[neighbour]] = w[..., k]
+            else:
+                A_FF[..., i, follower_index[neighbour]] = w[..., k]
+    return A_FL, A_FF
+
+
+def closed_form_points(A_FL: np.ndarray, A_FF: np.ndarray, leader_points: np.ndarray) -> np.ndarray:
+    """(I - A_FF)^-1 A_FL X_L for leader task points X_L of shape (..., leaders, task_dim) and the
+    matrices of `coupling_matrices`: where the followers are at e = 0, shape (..., followers, task_dim)."""
+    return np.linalg.solve(np.eye(A_FF.shape[-1]) - A_FF, A_FL @ leader_points)
+
+
 def check_name(name: Any) -> str:
     """A member name: letters, digits, '_', '.', '-' (it becomes file and array names).
 
@@ -322,23 +357,15 @@ class Team:
 
     def coupling(self, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(A_FL, A_FF) at time t: the followers' weights on the leaders and on the followers."""
-        A_FL = np.zeros((len(self.followers), len(self.leaders)))
-        A_FF = np.zeros((len(self.followers), len(self.followers)))
-        for i, follower in enumerate(self.followers):
-            a = self.weights[follower.name].sample(t)[0]
-            for name, w in zip(self.neighbours[follower.name], a):
-                k = self.index[name]
-                if k < len(self.leaders):
-                    A_FL[i, k] = w
-                else:
-                    A_FF[i, k - len(self.leaders)] = w
-        return A_FL, A_FF
+        weights = {f.name: self.weights[f.name].sample(t)[0] for f in self.followers}
+        return coupling_matrices([m.name for m in self.leaders], [f.name for f in self.followers], self.neighbours,
+                                 weights)
 
     def closed_form_targets(self, leader_points: np.ndarray, t: float = 0.0) -> np.ndarray:
         """(I - A_FF)^-1 A_FL X_L: where the followers are at e = 0, for leader task points
         `leader_points` (n_leaders x task_dim) at time t; one row per follower."""
         A_FL, A_FF = self.coupling(t)
-        return np.linalg.solve(np.eye(len(self.followers)) - A_FF, A_FL @ np.asarray(leader_points, dtype=float))
+        return closed_form_points(A_FL, A_FF, np.asarray(leader_points, dtype=float))
 
     def reference_point(self, follower: str, points: Mapping[str, np.ndarray], t: float = 0.0) -> np.ndarray:
         """X_ref of `follower` for the members' task points `points` (by name) at time t."""
