@@ -83,6 +83,13 @@ def containment(result: Result) -> dict[str, dict[str, Any]]:
 
 def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) -> dict[str, Any]:
     """The `summary.json` content (module docstring)."""
+    return summarize_with_containment(result, team, scenario_name, wall_time_s)[0]
+
+
+def summarize_with_containment(result: Any, team: Any, scenario_name: str,
+                               wall_time_s: float) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """`summarize`, and the per-follower `containment` data it was made from (with the hull
+    distance at every logged step, which `summary.json` leaves out)."""
     t = result.t
     robots = []
     flags: list[dict[str, Any]] = []
@@ -160,4 +167,4 @@ def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) ->
         only = next(iter(per_follower.values()))
         summary["containment"] = {k: only[k] for k in ("hull_distance_final", "hull_distance_max_after_1s",
                                                        "within_1mm_of_hull_from_s", "containment_error_final")}
-    return summary
+    return summary, per_follower

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..analysis.summary import summarize
+from ..analysis.summary import summarize_with_containment
 from ..errors import AccuracyError
 from ..sim.loop import Result, simulate
 from ..team.graph import Team
@@ -36,6 +36,9 @@ class RunOutcome:
         team: The team that ran (its controllers hold the final state).
         warnings: Every warning issued while building, running and summarising, in order.
         wall_time_s: Wall time of the simulation alone [s].
+        containment: Per follower, `analysis.summary.containment` of the run: the summary's
+            containment numbers and "hull_distance", the distance to the leaders' hull at every
+            logged step [m].
     """
 
     result: Result
@@ -43,6 +46,7 @@ class RunOutcome:
     team: Team
     warnings: list[warnings.WarningMessage] = field(default_factory=list)
     wall_time_s: float = 0.0
+    containment: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 def run_scenario(
@@ -104,8 +108,8 @@ def run_scenario(
             on_step=on_step,
         )
         wall = time.perf_counter() - start
-        summary = summarize(result, team, scenario.name, wall)
-    outcome = RunOutcome(result, summary, team, list(caught), wall)
+        summary, per_follower = summarize_with_containment(result, team, scenario.name, wall)
+    outcome = RunOutcome(result, summary, team, list(caught), wall, per_follower)
     if strict and not summary["accuracy"]["ok"]:
         raise AccuracyError(f"{scenario.name}: " + next(f["message"] for f in summary["flags"] if f["kind"] == "accuracy"),
                             value=summary["accuracy"]["relative"], outcome=outcome)

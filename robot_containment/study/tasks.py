@@ -138,13 +138,11 @@ def outcome_metrics(outcome: Any) -> dict[str, Any]:
     Returns:
         ``{name: value}`` (floats, ints, bools, strings).
     """
-    from ..analysis.summary import containment
-
     result, summary = outcome.result, outcome.summary
     t = result.t
     late = _second_half(t)
     out: dict[str, Any] = {}
-    per_follower = containment(result)
+    per_follower = outcome.containment  # analysis.summary.containment, computed once by run_scenario
     for log, robot in zip(result.robots, summary["robots"]):
         name = log.name
         norms = np.linalg.norm(log.e, axis=1)

@@ -23,7 +23,7 @@ render with Agg when saved). Every artist that carries data gets a `gid` ("hull:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -271,7 +271,7 @@ def hull_snapshot_figure(result: Result, title: str, times: Sequence[float] = HU
     return fig
 
 
-def hull_distance_figure(result: Result, title: str) -> Figure:
+def hull_distance_figure(result: Result, title: str, distances: Mapping[str, np.ndarray] | None = None) -> Figure:
     """Each follower's distance to the convex hull of the leaders' task points over time.
 
     Top: the distance [mm] with the 1 mm tolerance of the summary; bottom: on a log scale
@@ -280,6 +280,8 @@ def hull_distance_figure(result: Result, title: str) -> Figure:
     Args:
         result: A run with at least one follower.
         title: The figure's title.
+        distances: Per follower, its distance to the hull at every logged step [m], when already
+            computed (`RunOutcome.containment[name]["hull_distance"]`); by default computed here.
 
     Returns:
         The matplotlib figure.
@@ -287,8 +289,11 @@ def hull_distance_figure(result: Result, title: str) -> Figure:
     fig = Figure(figsize=(8, 6.5))
     ax, ax_log = fig.subplots(2, 1, sharex=True)
     colors = _colors(result)
-    vertices = leader_vertices(result)
-    distances = {log.name: hull_distance(log.X, vertices) for log in _followers(result)}
+    if distances is None:
+        vertices = leader_vertices(result)
+        distances = {log.name: hull_distance(log.X, vertices) for log in _followers(result)}
+    else:
+        distances = {log.name: distances[log.name] for log in _followers(result)}
     positive = [d[d > 0].min() for d in distances.values() if np.any(d > 0)]
     floor = max(1e-12, 0.1 * min(positive)) if positive else 1e-12  # [m] where 0 (inside) is drawn
     for name, distance in distances.items():
@@ -381,12 +386,14 @@ def storage_figure(result: Result, title: str) -> Figure:
     return fig
 
 
-def figures(result: Result, title: str) -> dict[str, Figure]:
+def figures(result: Result, title: str, hull_distances: Mapping[str, np.ndarray] | None = None) -> dict[str, Figure]:
     """Every figure of a run by file name (see the module docstring for which ones).
 
     Args:
         result: The run.
         title: The figures' title prefix (the scenario's name).
+        hull_distances: Per follower, the distance to the leaders' hull per logged step [m], if
+            already computed (see `hull_distance_figure`).
 
     Returns:
         File name -> matplotlib figure.
@@ -398,7 +405,7 @@ def figures(result: Result, title: str) -> dict[str, Figure]:
         if _leaders(result):
             out["hull_snapshots.png"] = hull_snapshot_figure(result, title)
             if _followers(result):
-                out["hull_distance.png"] = hull_distance_figure(result, title)
+                out["hull_distance.png"] = hull_distance_figure(result, title, hull_distances)
     else:
         out["task_space.png"] = task_space_figure(result, f"{title}: task-space paths and the leaders' hull")
     out["errors.png"] = error_figure(result, f"{title}: tracking and containment errors")
