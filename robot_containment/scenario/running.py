@@ -13,7 +13,6 @@ showing a viewer are theirs.
 from __future__ import annotations
 
 import dataclasses
-import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -93,13 +92,12 @@ def run_scenario(
         warnings.simplefilter("always")
         # built with the effective step and period: default gains and the sampled check use them
         team = team if team is not None else effective.build_team()
-        start = time.perf_counter()
         result = simulate(
             team,
-            duration if duration is not None else scenario.duration,
-            dt if dt is not None else scenario.dt,
+            effective.duration,
+            effective.dt,
             integrator or scenario.integrator,
-            control_period if control_period is not None else scenario.control_period,
+            effective.control_period,
             log_every=log_every,
             sensor_noise=scenario.sensor_noise,
             control_delay=scenario.control_delay,
@@ -107,7 +105,7 @@ def run_scenario(
             progress=progress,
             on_step=on_step,
         )
-        wall = time.perf_counter() - start
+        wall = result.wall_time_s  # measured by simulate around the integration loop
         summary, per_follower = summarize_with_containment(result, team, scenario.name, wall)
     outcome = RunOutcome(result, summary, team, list(caught), wall, per_follower)
     if strict and not summary["accuracy"]["ok"]:
