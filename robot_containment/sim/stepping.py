@@ -71,7 +71,8 @@ def simulate_stepping(team: Team, plants: Sequence[MujocoPlant], steps: int, dt:
             n = member.robot.dof
             engine.x[offset : offset + n] = plant.q
             engine.x[offset + n : offset + 2 * n] = plant.qd
-        if k % ratio == 0:
+        instant = k % ratio == 0
+        if instant:
             engine.control_instant(t)
         else:
             engine.evaluate(0, t, MODE_HOLD)
@@ -79,7 +80,8 @@ def simulate_stepping(team: Team, plants: Sequence[MujocoPlant], steps: int, dt:
         if k == steps:
             break
         for plant, torque in zip(plants, engine.held_applied):
-            plant.set_torque(torque)
+            if instant:  # the held torques change only here; MuJoCo keeps qfrc_applied between steps
+                plant.set_torque(torque)
             plant.step(1)
         engine.advance(t + dt, dt)  # the storage integrals (the states are read from the plants)
     return record.result
