@@ -13,15 +13,24 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..team.graph import closed_form_points, coupling_matrices
 from .metrics import HULL_TOLERANCE, first_unsaturated, hull_distance, settle_time
 from .stability import stability_bounds
 from .storage import accuracy
 
 if TYPE_CHECKING:
-    from ..sim.result import Result
+    from ..sim.result import Result, RobotLog
 
 SUMMARY_TIMES = (0.0, 1.0, 2.0, 5.0, 10.0, 20.0)  # [s] times of `error_norm_at`
 LIMIT_TOLERANCE = 0.01  # [rad or m] a joint this far past its URDF limit is flagged
+
+
+def limit_violation(log: RobotLog) -> tuple[np.ndarray, int, str]:
+    """How far each joint went past its URDF limits over the run [rad or m] (0 inside them), the
+    index of the worst joint and its name ("#<j + 1>" when the log has no joint names)."""
+    violation = np.maximum(np.maximum(log.lower_limit - log.q.min(axis=0), log.q.max(axis=0) - log.upper_limit), 0.0)
+    j = int(np.argmax(violation))
+    return violation, j, log.joint_names[j] if log.joint_names else f"#{j + 1}"
 
 
 def _error_norm_at(t: np.ndarray, e: np.ndarray) -> dict[str, float]:
@@ -41,17 +50,9 @@ def closed_form_targets(result: Result) -> dict[str, np.ndarray]:
     if not followers:
         return {}
     rows, m = len(result.t), result.leaders[0].X.shape[1]
-    A_FL = np.zeros((rows, len(followers), len(leaders)))
-    A_FF = np.zeros((rows, len(followers), len(followers)))
-    for i, name in enumerate(followers):
-        for k, neighbour in enumerate(result.neighbours[name]):
-            w = result.weights[name][:, k]
-            if neighbour in leaders:
-                A_FL[:, i, leaders.index(neighbour)] = w
-            else:
-                A_FF[:, i, followers.index(neighbour)] = w
+    A_FL, A_FF = coupling_matrices(leaders, followers, result.neighbours, result.weights)
     X_L = np.stack([r.X for r in result.leaders], axis=1)  # (rows, leaders, m)
-    targets = np.linalg.solve(np.eye(len(followers))[None] - A_FF, A_FL @ X_L)
+    targets = closed_form_points(A_FL, A_FF, X_L)
     assert targets.shape == (rows, len(followers), m)
     return {name: targets[:, i] for i, name in enumerate(followers)}
 
@@ -82,13 +83,19 @@ def containment(result: Result) -> dict[str, dict[str, Any]]:
 
 def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) -> dict[str, Any]:
     """The `summary.json` content (module docstring)."""
+    return summarize_with_containment(result, team, scenario_name, wall_time_s)[0]
+
+
+def summarize_with_containment(result: Any, team: Any, scenario_name: str,
+                               wall_time_s: float) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """`summarize`, and the per-follower `containment` data it was made from (with the hull
+    distance at every logged step, which `summary.json` leaves out)."""
     t = result.t
     robots = []
     flags: list[dict[str, Any]] = []
     for member, log in zip(team.members, result.robots):
-        saturated = np.abs(log.tau_cmd) > log.torque_limit
-        lower, upper = log.lower_limit, log.upper_limit
-        violation = np.maximum(np.maximum(lower - log.q.min(axis=0), log.q.max(axis=0) - upper), 0.0)
+        saturated = member.controller.saturation.saturated(log.tau_cmd)
+        violation, j, joint = limit_violation(log)
         bound, bound_after = stability_bounds(member, log, t, after=(0.0, min(1.0, float(t[-1]))))
         if not bound_after["satisfied"]:
             if bound_after["B_min"] <= bound_after["Omega_max"]:
@@ -102,8 +109,6 @@ def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) ->
                 f"(bound {bound_after['bound']:.3g} after t = {bound_after['after_s']:g} s); (10) is sufficient, not "
                 f"necessary: {advice}")})
         if violation.max() > LIMIT_TOLERANCE:
-            j = int(np.argmax(violation))
-            joint = log.joint_names[j] if log.joint_names else f"#{j + 1}"
             flags.append({"kind": "joint_limit", "robot": log.name, "message": (
                 f"robot '{log.name}': joint '{joint}' went {violation[j]:.3g} rad past its URDF limit")})
         active = log.limit_active != 0
@@ -162,4 +167,4 @@ def summarize(result: Any, team: Any, scenario_name: str, wall_time_s: float) ->
         only = next(iter(per_follower.values()))
         summary["containment"] = {k: only[k] for k in ("hull_distance_final", "hull_distance_max_after_1s",
                                                        "within_1mm_of_hull_from_s", "containment_error_final")}
-    return summary
+    return summary, per_follower

@@ -13,13 +13,12 @@ showing a viewer are theirs.
 from __future__ import annotations
 
 import dataclasses
-import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..analysis.summary import summarize
+from ..analysis.summary import summarize_with_containment
 from ..errors import AccuracyError
 from ..sim.loop import Result, simulate
 from ..team.graph import Team
@@ -36,6 +35,9 @@ class RunOutcome:
         team: The team that ran (its controllers hold the final state).
         warnings: Every warning issued while building, running and summarising, in order.
         wall_time_s: Wall time of the simulation alone [s].
+        containment: Per follower, `analysis.summary.containment` of the run: the summary's
+            containment numbers and "hull_distance", the distance to the leaders' hull at every
+            logged step [m].
     """
 
     result: Result
@@ -43,6 +45,7 @@ class RunOutcome:
     team: Team
     warnings: list[warnings.WarningMessage] = field(default_factory=list)
     wall_time_s: float = 0.0
+    containment: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 def run_scenario(
@@ -89,13 +92,12 @@ def run_scenario(
         warnings.simplefilter("always")
         # built with the effective step and period: default gains and the sampled check use them
         team = team if team is not None else effective.build_team()
-        start = time.perf_counter()
         result = simulate(
             team,
-            duration if duration is not None else scenario.duration,
-            dt if dt is not None else scenario.dt,
+            effective.duration,
+            effective.dt,
             integrator or scenario.integrator,
-            control_period if control_period is not None else scenario.control_period,
+            effective.control_period,
             log_every=log_every,
             sensor_noise=scenario.sensor_noise,
             control_delay=scenario.control_delay,
@@ -103,9 +105,9 @@ def run_scenario(
             progress=progress,
             on_step=on_step,
         )
-        wall = time.perf_counter() - start
-        summary = summarize(result, team, scenario.name, wall)
-    outcome = RunOutcome(result, summary, team, list(caught), wall)
+        wall = result.wall_time_s  # measured by simulate around the integration loop
+        summary, per_follower = summarize_with_containment(result, team, scenario.name, wall)
+    outcome = RunOutcome(result, summary, team, list(caught), wall, per_follower)
     if strict and not summary["accuracy"]["ok"]:
         raise AccuracyError(f"{scenario.name}: " + next(f["message"] for f in summary["flags"] if f["kind"] == "accuracy"),
                             value=summary["accuracy"]["relative"], outcome=outcome)
