@@ -486,12 +486,13 @@ def _resolve_scenario(path: Path | None, source: str) -> Path:
     """The scenario file of `source`: a shipped name, else a path relative to the study file's folder,
     else one relative to the working folder (the scenario loader's `_locate` for the last two)."""
     from ..errors import ScenarioError
-    from ..scenario.loading import _is_file, _locate, shipped_scenarios
+    from ..scenario.building import is_file
+    from ..scenario.loading import _locate, shipped_scenarios
 
     shipped = shipped_scenarios()
     if source in shipped:
         return shipped[source]
-    if path is not None and not Path(source).is_absolute() and _is_file(path.parent / source):
+    if path is not None and not Path(source).is_absolute() and is_file(path.parent / source):
         return (path.parent / source).resolve()
     try:
         return _locate(source).resolve()
