@@ -276,7 +276,8 @@ def _writers(outcome: RunOutcome, plots: bool, title: str) -> list[Writer]:
         def figures(folder: Path) -> None:
             from .viz.figures import write_figures
 
-            write_figures(outcome.result, folder / "figures", title)
+            distances = {name: c["hull_distance"] for name, c in outcome.containment.items()}
+            write_figures(outcome.result, folder / "figures", title, distances)
 
         writers.append(figures)
     return writers

@@ -409,13 +409,15 @@ def figures(result: Result, title: str, hull_distances: Mapping[str, np.ndarray]
     return out
 
 
-def write_figures(result: Result, folder: Path, title: str) -> list[Path]:
+def write_figures(result: Result, folder: Path, title: str,
+                  hull_distances: Mapping[str, np.ndarray] | None = None) -> list[Path]:
     """Write every figure as PNG into `folder`; return the paths.
 
     Args:
         result: The run.
         folder: The folder (created if needed).
         title: The figures' title prefix.
+        hull_distances: As for `figures` (e.g. from `RunOutcome.containment`), else computed.
 
     Returns:
         The PNG files written.
@@ -423,7 +425,7 @@ def write_figures(result: Result, folder: Path, title: str) -> list[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, fig in figures(result, title).items():
+    for name, fig in figures(result, title, hull_distances).items():
         path = folder / name
         fig.savefig(path, dpi=120)
         paths.append(path)
