@@ -629,9 +629,10 @@ def check_timing(ctx: Context, duration: float, dt: float, period: float | None)
                         duration)
     if period is not None:
         if whole_ratio(period, dt) is None:
-            ratio = round(period / dt)
-            raise ctx.error("control_period", f"{period:g} s is not a whole multiple of dt = {dt:g} s; use e.g. "
-                                              f"control_period = {max(ratio, 1) * dt:g}", period)
+            ratio = period / dt
+            hint = (f"use e.g. control_period = {max(round(ratio), 1) * dt:g}" if math.isfinite(ratio)
+                    else "their ratio overflows: use a period of a few steps dt")
+            raise ctx.error("control_period", f"{period:g} s is not a whole multiple of dt = {dt:g} s; {hint}", period)
         if period > duration:
             raise ctx.error("control_period", f"{period:g} s is longer than the run ({duration:g} s); use a period "
                                               "of at most the duration", period)

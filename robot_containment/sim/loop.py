@@ -148,9 +148,10 @@ def simulate(
         control_period = _positive(control_period, "control_period")
         ratio = whole_ratio(control_period, dt)
         if ratio is None:
-            nearest = int(round(control_period / dt))
+            quotient = control_period / dt
+            example = f"e.g. {max(round(quotient), 1) * dt:g}" if math.isfinite(quotient) else "their ratio overflows"
             raise ConfigurationError(
-                f"control period {control_period} s must be a whole multiple of dt = {dt} s (e.g. {max(nearest, 1) * dt:g})",
+                f"control period {control_period} s must be a whole multiple of dt = {dt} s ({example})",
                 key="control_period", value=control_period)
     logged = list(range(0, steps + 1, log_every))
     if logged[-1] != steps:

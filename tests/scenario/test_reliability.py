@@ -399,6 +399,7 @@ def test_model_options_are_named(tmp_path: Path, option: str, key: str) -> None:
     ('duration = 1.0', 'duration = 1.0\ncontrol_period = 0.0015', "control_period",
      "not a whole multiple of dt = 0.001 s; use e.g. control_period = 0.002"),
     ('duration = 1.0', 'duration = 1.0\ncontrol_period = 0.0001', "control_period", "control_period = 0.001"),
+    ('duration = 1.0', 'duration = 1e-300\ndt = 1e-300\ncontrol_period = 1e9', "control_period", "their ratio overflows"),
     ('duration = 1.0', 'duration = 1.0\ncontrol_period = 2.0', "control_period", "longer than the run"),
     ('duration = 1.0', 'duration = 1.0005', "duration", "not a whole number of steps"),
     ('duration = 1.0', 'duration = 1e308\ndt = 1e-300', "duration", "beyond the range"),

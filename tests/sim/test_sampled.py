@@ -1,6 +1,7 @@
 """Sample-and-hold control with what real loops add (noise, delay, shaping, estimated
 accelerations), the MuJoCo plant, logging options, divergence and the accuracy monitor."""
 
+import re
 import warnings
 
 import numpy as np
@@ -152,3 +153,12 @@ def test_the_accuracy_monitor_warns_when_the_balance_breaks_and_not_when_it_hold
     with warnings.catch_warnings():
         warnings.simplefilter("error", AccuracyWarning)
         simulate(arm(sigma=0.5), 1.0, 1e-3)  # 9e-7 of V(0)
+
+
+@pytest.mark.parametrize("period, fragment", [(1.5e-3, r"\(e\.g\. 0\.002\)"), (1e307, "their ratio overflows")])
+def test_a_control_period_that_is_no_whole_multiple_of_dt_is_refused_in_one_line(period, fragment):
+    """Even when period / dt overflows (it raised a bare OverflowError)."""
+    with pytest.raises(ConfigurationError, match=rf"control period {re.escape(str(period))} s must be a whole multiple of "
+                                                 rf"dt = 0\.001 s .*{fragment}") as info:
+        simulate(arm(), 0.01, 1e-3, control_period=period)
+    assert info.value.key == "control_period"
