@@ -15,7 +15,6 @@ at all (see robot_containment/sim/output.py).
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import math
 import os
@@ -196,7 +195,7 @@ def _gb(n: float) -> str:
     return f"{n / 1e6:.3g} MB"
 
 
-def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *, can_decimate: bool,
+def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *,
                    available: int | None = None) -> None:
     """Refuse before simulating a run whose log would not fit in memory, naming the command's options.
 
@@ -207,7 +206,6 @@ def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *, ca
         duration: [s] Simulated time.
         dt: [s] Integration step.
         log_every: Keep every N-th sample.
-        can_decimate: Whether the simulation supports --log-every (to suggest it).
         available: [bytes] Memory available (default: measured now).
 
     Raises:
@@ -222,12 +220,10 @@ def check_log_fits(team: Team, duration: float, dt: float, log_every: int, *, ca
     if needed <= budget:
         return
     steps = round(duration / dt)
-    fix = "use a larger --dt or a shorter --duration"
-    if can_decimate:
-        every = max(log_every + 1, math.ceil(log_every * needed / (0.5 * budget)))
-        every = min(every, max(steps, 1))
-        fix = (f"keep every N-th sample with --log-every {every} (about {_gb(log_size_bytes(team, duration, dt, every))}), "
-               f"or {fix}")
+    every = max(log_every + 1, math.ceil(log_every * needed / (0.5 * budget)))
+    every = min(every, max(steps, 1))
+    fix = (f"keep every N-th sample with --log-every {every} (about {_gb(log_size_bytes(team, duration, dt, every))}), "
+           "or use a larger --dt or a shorter --duration")
     raise ConfigurationError(
         f"a {duration:g} s run at dt = {dt:g} s keeps {logged_samples(duration, dt, log_every):,} samples: about "
         f"{_gb(needed)} of memory, more than {MEMORY_FRACTION:.0%} of the {_gb(available)} available; {fix}",
@@ -293,24 +289,6 @@ def _is_recording(path: Path) -> bool:
 
 
 # --------------------------------------------------------------------------- the run command
-def _supported(keyword: str) -> bool:
-    return keyword in inspect.signature(run_scenario).parameters
-
-
-def _extra_keywords(args: argparse.Namespace) -> dict[str, Any]:
-    """--log-every, --plant, --strict for run_scenario, when this version's simulation takes them."""
-    extra: dict[str, Any] = {}
-    for keyword, flag, value, default in (("log_every", "--log-every", args.log_every, 1),
-                                          ("plant", "--plant", args.plant, None),
-                                          ("strict", "--strict", args.strict, False)):
-        if _supported(keyword):
-            extra[keyword] = value
-        elif value != default:
-            raise ConfigurationError(f"{flag} is not supported by this version's simulation yet; run without it",
-                                     key=flag, value=value)
-    return extra
-
-
 def _member_keys(scenario: Scenario, team: Team) -> list[str]:
     """Where each member's name comes from in the scenario file (leaders[i].name, followers[j].name, ...)."""
     keys = {spec.name: spec.key for spec in getattr(scenario, "robots", [])}
@@ -341,13 +319,12 @@ def _run(args: argparse.Namespace) -> int:
     folder = prepare_results_folder(out)
     html = check_output_file(args.html, flag="--html", is_ours=_is_recording, inside=folder.path) if args.html else None
     side_by_side = _side_by_side(scenario) if (args.viz or args.html) else 0.0
-    extra = _extra_keywords(args)
     with warnings.catch_warnings(record=True) as building:
         warnings.simplefilter("always")
         team = scenario.build_team()
     for key, member in zip(_member_keys(scenario, team), team.members):
         check_name_part(member.name, key=f"{scenario.path}: {key}", robot=member.name, what="the robot name")
-    check_log_fits(team, duration, dt, args.log_every, can_decimate=_supported("log_every"))
+    check_log_fits(team, duration, dt, args.log_every)
     for line in folder.recovered:
         print(f"note: {line}", file=sys.stderr)
     followers = len(team.followers)
@@ -368,7 +345,8 @@ def _run(args: argparse.Namespace) -> int:
                     "command": ["robot-containment", *(sys.argv[1:] if args.argv is None else args.argv)]}
         try:
             outcome = run_scenario(scenario, duration=duration, dt=dt, integrator=integrator, control_period=period,
-                                   progress=progress, on_step=on_step, team=team, **extra)
+                                   log_every=args.log_every, plant=args.plant, strict=args.strict, progress=progress,
+                                   on_step=on_step, team=team)
         except KeyboardInterrupt:
             progress.finish()
             print(f"\ninterrupted: nothing was written; {folder.given} is as it was", file=sys.stderr)

@@ -173,11 +173,9 @@ def test_a_log_too_large_for_memory_is_refused_up_front(here, no_run, monkeypatc
     team = load_scenario("paper-sim").build_team()
     needed = cli.log_size_bytes(team, 20.0, 1e-6)
     assert f"about {needed / 1e9:.3g} GB" in line and "20,000,001 samples" in line and "16 GB available" in line
-    if cli._supported("log_every"):
-        every = int(re.search(r"--log-every (\d+)", line).group(1))
-        assert cli.log_size_bytes(team, 20.0, 1e-6, every) <= cli.MEMORY_FRACTION * 16e9
-    else:
-        assert "larger --dt" in line
+    every = int(re.search(r"--log-every (\d+)", line).group(1))
+    assert cli.log_size_bytes(team, 20.0, 1e-6, every) <= cli.MEMORY_FRACTION * 16e9
+    assert "larger --dt" in line
     assert list(here.iterdir()) == []
 
 
@@ -288,17 +286,6 @@ def test_log_every_plant_and_strict_reach_run_scenario(here, monkeypatch):
     assert seen == {"log_every": 5, "plant": "mujoco", "strict": True}
     assert cli.main([*SHORT, "--out", "r"]) == 0
     assert seen == {"log_every": 1, "plant": None, "strict": False}
-
-
-def test_flags_the_simulation_does_not_take_yet_are_one_line(here, monkeypatch, capsys):
-    def old(scenario, *, duration=None, dt=None, integrator=None, control_period=None, progress=None, on_step=None,
-            team=None):
-        raise AssertionError("must not run")
-
-    monkeypatch.setattr(cli, "run_scenario", old)
-    for flag in (["--log-every", "2"], ["--plant", "mujoco"], ["--strict"]):
-        assert cli.main([*SHORT, "--out", "r", *flag]) == 2
-        assert flag[0] in one_error_line(capsys.readouterr().err)
 
 
 def test_summary_prints_the_accuracy_entries_when_present(capsys, tmp_path):
