@@ -7,7 +7,9 @@ Timed interleaved in one process (`run.interleaved`: A B A B ..., medians of the
   computeJointTorqueRegressor twice (Y of `model/regressor.py`), computeKineticEnergyRegressor and
   computePotentialEnergyRegressor (the energy balance);
 - our adaptive step: `Controller(robot, adaptation=Adaptation()).compute` (the law, the friction
-  feed-forward, the update with its projection);
+  feed-forward, the update with its projection) along the states of a closed-loop run (a 3 cm
+  circle, 1 ms sample-and-hold): consecutive states, as the update meets them (random states make
+  every energy balance a jump far outside the parameter set, the projection's worst case);
 - floor of the closed loop: `run.loop_floor` (RK4, four stages) plus the update's calls once per
   control instant; ours: `simulate` of one adaptive leader under sample-and-hold control at 1 ms.
 """
@@ -46,6 +48,15 @@ def update_floor(robot: Any) -> Callable[..., None]:
     return call
 
 
+def trajectory(team: Team, reference: Harmonic) -> list[tuple[np.ndarray, ...]]:
+    """(q, qd, X_ref, Xd_ref, Xdd_ref) at the control instants of a 0.5 s closed-loop run of `team`."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = simulate(team, 0.5, 1e-3, control_period=1e-3)
+    log = result.robots[0]
+    return [(q, qd, *reference.sample(t)) for q, qd, t in zip(log.q, log.qd, result.t)]
+
+
 def adaptive_controller(robot: Any, options: dict[str, Any], q0: np.ndarray) -> Controller:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -55,16 +66,17 @@ def adaptive_controller(robot: Any, options: dict[str, Any], q0: np.ndarray) -> 
 def bench(name: str, rounds: int) -> str:
     """One arm's row (module docstring)."""
     robot, options = arm(name)
-    states = random_states(robot, 64)
-    q0 = states[0][0]
-    controller = adaptive_controller(robot, options, q0)
-    per_round = 50
-    step = interleaved(repeat(controller.compute, states, per_round), repeat(update_floor(robot), states, per_round),
-                       rounds)
+    q0 = random_states(robot, 1)[0][0]
     reference = Harmonic(robot.task_position(q0), [0.03] * robot.task_dim, 1.0)
 
     def team() -> Team:
         return Team([Leader("L", adaptive_controller(robot, options, q0), q0, reference=reference)])
+
+    states = trajectory(team(), reference)
+    controller = adaptive_controller(robot, options, q0)
+    per_round = len(states)
+    step = interleaved(repeat(controller.compute, states, per_round), repeat(update_floor(robot), states, per_round),
+                       rounds)
 
     def loop() -> None:
         with warnings.catch_warnings():

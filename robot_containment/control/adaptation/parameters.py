@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import nnls
 
-from ...model.regressor import BODY_PARAMETERS, pseudo_inertia, pseudo_inertia_map
+from ...model.regressor import BODY_PARAMETERS, pseudo_inertia_map
 
 FEASIBILITY = 1e-10  # relative tolerance of the set's constraints
 PROJECTION_ROUNDS = 30  # cutting-plane rounds at the most before the fallback (each ends about 4x nearer Theta)
@@ -103,6 +103,8 @@ def _multipliers(G: np.ndarray, h: np.ndarray) -> np.ndarray:
     semidefinite): the multipliers of the P^-1-metric projection onto {x : C x >= d}, h = d - C y.
     As the non-negative least squares |R lambda - R^-T h| with G = R^T R (a tiny ridge keeps R
     regular when two cuts are parallel)."""
+    if h.size == 1:  # one cut: its multiplier in closed form
+        return np.array([max(float(h[0]) / max(float(G[0, 0]), 1e-300), 0.0)])
     ridge = 1e-14 * max(float(np.trace(G)), 1e-300)
     R = np.linalg.cholesky(G + ridge * np.eye(h.size)).T
     lam, _ = nnls(R, np.linalg.solve(R.T, h), maxiter=NNLS_ITERATIONS * h.size)
@@ -123,52 +125,72 @@ class ParameterSet:
         self.joint_upper = np.asarray(joint_upper, dtype=float)
         self.body_size = BODY_PARAMETERS * len(bodies)
         self.size = self.body_size + self.joint_upper.size
-        self._maps = [pseudo_inertia_map(b.length) for b in bodies]
-        self._spheres = [b.sphere for b in bodies]
-        self._sphere_rows = [Lb.T @ Q.ravel() for Lb, Q in zip(self._maps, self._spheres)]
+        count = len(bodies)
+        self._maps = np.array([pseudo_inertia_map(b.length) for b in bodies]).reshape(count, 16, BODY_PARAMETERS)
+        self._sphere_rows = np.array([Lb.T @ b.sphere.ravel() for Lb, b in zip(self._maps, bodies)]).reshape(
+            count, BODY_PARAMETERS)
+        self._mass = np.array([b.mass for b in bodies], dtype=float).reshape(count, 2)
+        self._joint_scale = np.maximum(self.joint_upper, 1e-300)
 
     # ------------------------------------------------------------------ membership
-    def _violations(self, theta: np.ndarray) -> list[tuple[float, np.ndarray, float]]:
-        """The violated constraints as (relative violation < 0, c, d) with c^T theta >= d the halfspace."""
-        found = []
-        for k, (bounds, Lb, row) in enumerate(zip(self.bodies, self._maps, self._sphere_rows)):
-            block = slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))
-            pi = theta[block]
-            J = pseudo_inertia(pi, bounds.length)
-            scale = max(abs(J[3, 3]), bounds.mass[1])
-            values, vectors = np.linalg.eigh(J)
-
-            def halfspace(c: np.ndarray, d: float, violation: float, block: slice = block, scale: float = scale) -> None:
-                full = np.zeros(self.size)
-                full[block] = c
-                found.append((violation / scale, full, d))
-
-            for value, v in zip(values, vectors.T):  # every negative direction: a rod's J has two null ones
-                if value < -FEASIBILITY * scale:
-                    halfspace(Lb.T @ np.outer(v, v).ravel(), 0.0, value)
-            sphere = float(row @ pi)
-            if sphere < -FEASIBILITY * scale:
-                halfspace(row, 0.0, sphere)
-            low, high = bounds.mass
-            unit = np.zeros(BODY_PARAMETERS)
-            unit[0] = 1.0
-            if pi[0] < low * (1 - FEASIBILITY):
-                halfspace(unit, low, pi[0] - low)
-            if pi[0] > high * (1 + FEASIBILITY):
-                halfspace(-unit, -high, high - pi[0])
+    def _check(self, theta: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """None when theta is in Theta, else what `_violations` forms the halfspaces from: every
+        body at once (its scaled pseudo-inertia's eigenvalues, sphere and mass), then the joints."""
+        count = len(self.bodies)
+        pis = theta[: self.body_size].reshape(count, BODY_PARAMETERS)
+        J = np.matmul(self._maps, pis[:, :, None]).reshape(count, 4, 4)
+        low, high = self._mass[:, 0], self._mass[:, 1]
+        tolerance = FEASIBILITY * np.maximum(np.abs(J[:, 3, 3]), high)
+        negative = np.linalg.eigvalsh(J)[:, 0] < -tolerance
+        sphere = np.einsum("kj,kj->k", self._sphere_rows, pis) < -tolerance
+        masses = pis[:, 0]
+        light, heavy = masses < low * (1 - FEASIBILITY), masses > high * (1 + FEASIBILITY)
         joints = theta[self.body_size:]
-        for i, (value, upper) in enumerate(zip(joints, self.joint_upper)):
-            scale = max(upper, 1e-300)
-            if value < -FEASIBILITY * scale or value > upper * (1 + FEASIBILITY):
-                full = np.zeros(self.size)
-                below = value < 0
-                full[self.body_size + i] = 1.0 if below else -1.0
-                found.append(((value if below else upper - value) / scale, full, 0.0 if below else -upper))
+        below, above = joints < -FEASIBILITY * self._joint_scale, joints > self.joint_upper * (1 + FEASIBILITY)
+        if not (negative | sphere | light | heavy).any() and not (below | above).any():
+            return None
+        return J, tolerance, negative, sphere, light, heavy, below, above
+
+    def _violations(self, theta: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """The violated constraints as (c, d) with c^T theta >= d the halfspace (none: theta is in Theta)."""
+        check = self._check(theta)
+        if check is None:
+            return []
+        J, tolerance, negative, sphere, light, heavy, below, above = check
+        low, high = self._mass[:, 0], self._mass[:, 1]
+        found = []
+
+        def halfspace(block: slice, c: np.ndarray, d: float) -> None:
+            full = np.zeros(self.size)
+            full[block] = c
+            found.append((full, d))
+
+        unit = np.zeros(BODY_PARAMETERS)
+        unit[0] = 1.0
+        for k in np.flatnonzero(negative | sphere | light | heavy):
+            block = slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))
+            if negative[k]:
+                values, vectors = np.linalg.eigh(J[k])
+                for value, v in zip(values, vectors.T):  # every negative direction: a rod's J has two null ones
+                    if value < -tolerance[k]:
+                        halfspace(block, self._maps[k].T @ np.outer(v, v).ravel(), 0.0)
+            if sphere[k]:
+                halfspace(block, self._sphere_rows[k], 0.0)
+            if light[k]:
+                halfspace(block, unit, low[k])
+            if heavy[k]:
+                halfspace(block, -unit, -high[k])
+        for i in np.flatnonzero(below | above):
+            index = slice(self.body_size + i, self.body_size + i + 1)
+            if below[i]:
+                halfspace(index, np.ones(1), 0.0)
+            else:
+                halfspace(index, -np.ones(1), -self.joint_upper[i])
         return found
 
     def contains(self, theta: np.ndarray) -> bool:
         """Whether theta is in Theta (to the relative tolerance FEASIBILITY)."""
-        return not self._violations(np.asarray(theta, dtype=float))
+        return self._check(np.asarray(theta, dtype=float)) is None
 
     def project(self, theta: np.ndarray, gain: np.ndarray, inside: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
         """The P^-1-metric projection of theta onto Theta (module docstring), P = `gain`.
@@ -178,7 +200,9 @@ class ParameterSet:
         onto the intersection of the cuts that are active so far (a polyhedron that contains
         Theta, so every round's point is no farther from any point of Theta than theta is; the
         inactive ones are dropped, which bounds each round's work). When PROJECTION_ROUNDS have not
-        ended inside Theta (or a round's least squares does not converge), the last point is pulled
+        ended inside Theta, or the cuts outnumber the dimensions (at most that many are independent
+        at the projection; more come from a jump far outside Theta, and would make each round's least
+        squares ever larger), or a round's least squares does not converge, the last point is pulled
         until it is in Theta towards a point strictly inside: `inside` (a point of Theta, such as
         the previous estimate, which may lie on the boundary) moved PULL_ANCHOR of the way to
         `interior`, or `interior(theta)` itself.
@@ -194,9 +218,11 @@ class ParameterSet:
             violations = self._violations(x)
             if not violations:
                 return x, False
-            for _, c, d in violations:
+            for c, d in violations:
                 rows.append(c)
                 bounds.append(d)
+            if len(rows) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
+                break
             C = np.array(rows)
             PC = gain @ C.T
             try:
@@ -208,7 +234,7 @@ class ParameterSet:
             # (each cut alone contains Theta)
             rows = [row for row, keep in zip(rows, active) if keep]
             bounds = [bound for bound, keep in zip(bounds, active) if keep]
-        if not self._violations(x):
+        if self._check(x) is None:
             return x, False
         centre = self.interior(y)
         anchor = centre if inside is None else (1 - PULL_ANCHOR) * np.asarray(inside, dtype=float) + PULL_ANCHOR * centre
@@ -221,7 +247,7 @@ class ParameterSet:
         low, high = 0.0, 1.0
         for _ in range(PULL_STEPS):
             middle = 0.5 * (low + high)
-            if self._violations(inside + middle * (x - inside)):
+            if self._check(inside + middle * (x - inside)) is not None:
                 high = middle
             else:
                 low = middle
