@@ -31,6 +31,14 @@ CYCLE_MIN_STEP: float
 def layout(dof: int, task_dim: int, frames: int, /) -> dict[str, Any]:
     """{"fields": {name: (offset, size)}, "out_size": int, "work_size": int, "logs": {name: size}}, size -1 for a scalar."""
 
+def parameter_check(bodies: int, joints: int, tolerance: float, theta: np.ndarray, maps: np.ndarray,
+                    spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray, found: np.ndarray, /) -> int:
+    """The number of the parameter set's constraints theta violates (0: theta is in it), each written
+    into `found` (see estimates.c)."""
+
+def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float, /) -> None:
+    """One recursive least-squares step of row . theta = target, on gain and theta in place."""
+
 @final
 class TaskMapKernel:
     """The task map over one Pinocchio data's live buffers (see binding.py)."""

@@ -420,3 +420,41 @@ def stepper(members: Sequence[StepperMember], integrator: Tableau, blocks: Seque
         "storage_offset": int(storage_offset), "dt": float(dt), "coulomb_velocity": float(coulomb_velocity),
         "x": x, "xs": xs, "k": k, "blocks": tuple((tuple(b), bool(cyclic)) for b, cyclic in blocks),
     })
+
+
+# ------------------------------------------------------------------ the adaptive law's estimates
+class ParameterBounds:
+    """A parameter set's arrays (`control/adaptation/parameters.py`), which the kernel tests theta
+    against (`estimates.c`).
+
+    Args:
+        maps: (K, 16, 10) vec(J_b) = L_b pi_b per body.
+        spheres: (K, 10) the rows with tr(Q_b J_b) = spheres_b . pi_b.
+        masses: (K, 2) the mass bounds (low, high) [kg].
+        upper: The joint terms' upper bounds (their lower bounds are 0).
+        tolerance: The constraints' relative tolerance.
+
+    Attributes:
+        bodies: (K, 5) after `violated`: per body 1.0 where J_b >= 0, the sphere, the lower and the
+            upper mass bound are violated (else 0.0), and the body's absolute tolerance.
+        joints: (joints, 2) after `violated`: 1.0 where a joint term's lower or upper bound is violated.
+    """
+
+    def __init__(self, maps: np.ndarray, spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray,
+                 tolerance: float) -> None:
+        self._arrays = tuple(np.ascontiguousarray(a, dtype=float) for a in (maps, spheres, masses, upper))
+        self._sizes = (len(masses), len(upper), float(tolerance))
+        self._found = np.zeros(5 * len(masses) + 2 * len(upper))
+        self.bodies = self._found[: 5 * len(masses)].reshape(len(masses), 5)
+        self.joints = self._found[5 * len(masses):].reshape(len(upper), 2)
+
+    def violated(self, theta: np.ndarray) -> int:
+        """How many constraints theta (a contiguous float64 vector) violates: 0 when it is in the set."""
+        return _kernel.parameter_check(*self._sizes, theta, *self._arrays, self._found)
+
+
+def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float) -> None:
+    """The recursive least-squares step of row . theta = target with error variance `noise`, in
+    place: k = P row / (noise + row^T P row), theta -= k (row . theta - target), P -= k (P row)^T
+    (gain P (p, p) and theta contiguous float64)."""
+    _kernel.least_squares_step(gain, theta, np.ascontiguousarray(row, dtype=float), float(target), float(noise))

@@ -12,6 +12,7 @@
  *   stepping.c  one evaluation and one step of the team integrator
  *   cycle.c     the damped semi-smooth Newton solve of a cyclic block's accelerations
  *   logs.c      the integrator's log arrays
+ *   estimates.c the adaptive law's parameter set test and least-squares step
  *   module.c    the module, its functions and constants
  *
  * These files are the only place that reads raw memory. They never call Pinocchio: Python calls
@@ -283,6 +284,10 @@ void member_task_motion(Member *mb, const double *qd, const double *qdd, double 
 PyObject *Stepper_cycle(Stepper *self, PyObject *const *args, Py_ssize_t nargs);
 size_t cycle_scratch_size(const Stepper *self, int max_m);
 extern PyTypeObject StepperType;
+
+/* ------------------------------------------------------------------ the adaptive law's estimates (estimates.c) */
+PyObject *kernel_parameter_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
+PyObject *kernel_least_squares_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 
 #pragma GCC visibility pop
 

@@ -6,6 +6,10 @@
 static PyMethodDef module_methods[] = {
     {"layout", (PyCFunction)(void (*)(void))kernel_layout, METH_FASTCALL,
      "layout(dof, task_dim, frames) -> the output fields, buffer sizes and log names"},
+    {"parameter_check", (PyCFunction)(void (*)(void))kernel_parameter_check, METH_FASTCALL,
+     "parameter_check(bodies, joints, tolerance, theta, maps, spheres, masses, upper, found) -> violated constraints"},
+    {"least_squares_step", (PyCFunction)(void (*)(void))kernel_least_squares_step, METH_FASTCALL,
+     "least_squares_step(gain, theta, row, target, noise): the recursive least-squares step, in place"},
     {NULL, NULL, 0, NULL},
 };
 

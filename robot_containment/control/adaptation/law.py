@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ...kernel.binding import least_squares_step
 from ...model.regressor import BODY_PARAMETERS, PARAMETER_NAMES, Regressor, dynamic_parameters, pseudo_inertia_map
 from ...model.robot import Robot
 from .config import Adaptation
@@ -307,11 +308,8 @@ class AdaptiveLaw:
         if self._energy is not None and self.weight > 0 and self.config.terms == "full":
             self._A = self._filter * self._A + (energy - self._energy + friction)
             self._B = self._filter * self._B + work
-            PA = self.gain @ self._A
-            gain = PA / (1.0 / self.weight + self._A @ PA)
-            theta = theta - gain * (self._A @ theta - self._B)
-            self.gain = self.gain - np.outer(gain, PA)
-            self.gain = 0.5 * (self.gain + self.gain.T)
+            theta = np.array(theta, dtype=float)
+            least_squares_step(self.gain, theta, self._A, self._B, 1.0 / self.weight)
         self._energy = energy
         if self.config.forgetting > 0:
             self.gain += min(1.0, self.config.forgetting * T) * (self.gain0 - self.gain)

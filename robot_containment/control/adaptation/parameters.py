@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import nnls
 
+from ...kernel.binding import ParameterBounds
 from ...model.regressor import BODY_PARAMETERS, pseudo_inertia_map
 
 FEASIBILITY = 1e-10  # relative tolerance of the set's constraints
@@ -130,34 +131,15 @@ class ParameterSet:
         self._sphere_rows = np.array([Lb.T @ b.sphere.ravel() for Lb, b in zip(self._maps, bodies)]).reshape(
             count, BODY_PARAMETERS)
         self._mass = np.array([b.mass for b in bodies], dtype=float).reshape(count, 2)
-        self._joint_scale = np.maximum(self.joint_upper, 1e-300)
+        self._bounds = ParameterBounds(self._maps, self._sphere_rows, self._mass, self.joint_upper, FEASIBILITY)
 
     # ------------------------------------------------------------------ membership
-    def _check(self, theta: np.ndarray) -> tuple[np.ndarray, ...] | None:
-        """None when theta is in Theta, else what `_violations` forms the halfspaces from: every
-        body at once (its scaled pseudo-inertia's eigenvalues, sphere and mass), then the joints."""
-        count = len(self.bodies)
-        pis = theta[: self.body_size].reshape(count, BODY_PARAMETERS)
-        J = np.matmul(self._maps, pis[:, :, None]).reshape(count, 4, 4)
-        low, high = self._mass[:, 0], self._mass[:, 1]
-        tolerance = FEASIBILITY * np.maximum(np.abs(J[:, 3, 3]), high)
-        negative = np.linalg.eigvalsh(J)[:, 0] < -tolerance
-        sphere = np.einsum("kj,kj->k", self._sphere_rows, pis) < -tolerance
-        masses = pis[:, 0]
-        light, heavy = masses < low * (1 - FEASIBILITY), masses > high * (1 + FEASIBILITY)
-        joints = theta[self.body_size:]
-        below, above = joints < -FEASIBILITY * self._joint_scale, joints > self.joint_upper * (1 + FEASIBILITY)
-        if not (negative | sphere | light | heavy).any() and not (below | above).any():
-            return None
-        return J, tolerance, negative, sphere, light, heavy, below, above
-
     def _violations(self, theta: np.ndarray) -> list[tuple[np.ndarray, float]]:
-        """The violated constraints as (c, d) with c^T theta >= d the halfspace (none: theta is in Theta)."""
-        check = self._check(theta)
-        if check is None:
+        """The violated constraints as (c, d) with c^T theta >= d the halfspace (none: theta is in
+        Theta). The kernel tests every constraint (`kernel/estimates.c`); the halfspaces are formed
+        only for what it finds violated."""
+        if not self._bounds.violated(theta):
             return []
-        J, tolerance, negative, sphere, light, heavy, below, above = check
-        low, high = self._mass[:, 0], self._mass[:, 1]
         found = []
 
         def halfspace(block: slice, c: np.ndarray, d: float) -> None:
@@ -167,30 +149,30 @@ class ParameterSet:
 
         unit = np.zeros(BODY_PARAMETERS)
         unit[0] = 1.0
-        for k in np.flatnonzero(negative | sphere | light | heavy):
+        for k, (negative, sphere, light, heavy, tolerance) in enumerate(self._bounds.bodies):
             block = slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))
-            if negative[k]:
-                values, vectors = np.linalg.eigh(J[k])
+            if negative:
+                values, vectors = np.linalg.eigh((self._maps[k] @ theta[block]).reshape(4, 4))
                 for value, v in zip(values, vectors.T):  # every negative direction: a rod's J has two null ones
-                    if value < -tolerance[k]:
+                    if value < -tolerance:
                         halfspace(block, self._maps[k].T @ np.outer(v, v).ravel(), 0.0)
-            if sphere[k]:
+            if sphere:
                 halfspace(block, self._sphere_rows[k], 0.0)
-            if light[k]:
-                halfspace(block, unit, low[k])
-            if heavy[k]:
-                halfspace(block, -unit, -high[k])
-        for i in np.flatnonzero(below | above):
+            if light:
+                halfspace(block, unit, self._mass[k, 0])
+            if heavy:
+                halfspace(block, -unit, -self._mass[k, 1])
+        for i, (below, above) in enumerate(self._bounds.joints):
             index = slice(self.body_size + i, self.body_size + i + 1)
-            if below[i]:
+            if below:
                 halfspace(index, np.ones(1), 0.0)
-            else:
+            if above:
                 halfspace(index, -np.ones(1), -self.joint_upper[i])
         return found
 
     def contains(self, theta: np.ndarray) -> bool:
         """Whether theta is in Theta (to the relative tolerance FEASIBILITY)."""
-        return self._check(np.asarray(theta, dtype=float)) is None
+        return not self._bounds.violated(np.ascontiguousarray(theta, dtype=float))
 
     def project(self, theta: np.ndarray, gain: np.ndarray, inside: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
         """The P^-1-metric projection of theta onto Theta (module docstring), P = `gain`.
@@ -234,7 +216,7 @@ class ParameterSet:
             # (each cut alone contains Theta)
             rows = [row for row, keep in zip(rows, active) if keep]
             bounds = [bound for bound, keep in zip(bounds, active) if keep]
-        if self._check(x) is None:
+        if not self._bounds.violated(x):
             return x, False
         centre = self.interior(y)
         anchor = centre if inside is None else (1 - PULL_ANCHOR) * np.asarray(inside, dtype=float) + PULL_ANCHOR * centre
@@ -247,7 +229,7 @@ class ParameterSet:
         low, high = 0.0, 1.0
         for _ in range(PULL_STEPS):
             middle = 0.5 * (low + high)
-            if self._check(inside + middle * (x - inside)) is not None:
+            if self._bounds.violated(inside + middle * (x - inside)):
                 high = middle
             else:
                 low = middle
