@@ -442,15 +442,17 @@ class ParameterBounds:
 
     def __init__(self, maps: np.ndarray, spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray,
                  tolerance: float) -> None:
-        self._arrays = tuple(np.ascontiguousarray(a, dtype=float) for a in (maps, spheres, masses, upper))
-        self._sizes = (len(masses), len(upper), float(tolerance))
+        self._maps, self._spheres, self._masses, self._upper = (np.ascontiguousarray(a, dtype=float)
+                                                                 for a in (maps, spheres, masses, upper))
+        self._tolerance = float(tolerance)
         self._found = np.zeros(5 * len(masses) + 2 * len(upper))
         self.bodies = self._found[: 5 * len(masses)].reshape(len(masses), 5)
         self.joints = self._found[5 * len(masses):].reshape(len(upper), 2)
 
     def violated(self, theta: np.ndarray) -> int:
         """How many constraints theta (a contiguous float64 vector) violates: 0 when it is in the set."""
-        return _kernel.parameter_check(*self._sizes, theta, *self._arrays, self._found)
+        return _kernel.parameter_check(len(self._masses), len(self._upper), self._tolerance, theta, self._maps,
+                                       self._spheres, self._masses, self._upper, self._found)
 
 
 def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float) -> None:
