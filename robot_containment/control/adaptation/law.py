@@ -21,7 +21,10 @@ as in (15)); the tracking term cancels the last term, the least-squares term add
 forgetting (P moving back to Gamma) and the projection only remove storage: V_a never increases.
 
 Gamma (the default sizing): per body the metric of the body's scaled pseudo-inertia (Frobenius),
-scaled so that the body's excited directions adapt at the same rate, all together at the bandwidth
+scaled so that the body's excited directions adapt at the same rate (a body excited less than
+WEAKEST_BODY times the most excited one, such as a first link that only turns about a fixed axis,
+is scaled as if excited that much: its gain would otherwise be 1e5-1e8 times the others', and
+every period's update would leave the parameter set far behind), all together at the bandwidth
 omega_a = kappa omega, omega = min_i sigma_i / M_ii(q_ref) the velocity loop's rate, capped by
 sqrt(0.25 omega / T) (the sampled adaptation loop of the over-damped velocity loop stays monotone).
 """
@@ -44,6 +47,7 @@ SAMPLED_FRICTION = 0.5  # b_i T / M_ii and c_i T / (v_c M_ii) at the most: the f
 # period T is positive velocity feedback of that loop gain, which the sampled loop survives below 1
 ENERGY_FILTER = 5.0  # [1/s] the energy balance's filter rate
 SAMPLED_LIMIT = 0.25  # T omega_a^2 / omega at the most (the sampled adaptation loop)
+WEAKEST_BODY = 1e-3  # of the most excited body's excitation: the least a body's gain is sized for (module docstring)
 NOISE_FRACTION = 1e-4  # default energy_noise: this fraction of m g (reach)
 
 
@@ -144,16 +148,19 @@ class AdaptiveLaw:
         chol = np.linalg.cholesky(M)
         whiten = np.linalg.inv(chol)
         gain = np.zeros((p, p))
-        energies = []
+        metrics, energies = [], []
         for k, bounds in enumerate(self.space.bodies):
-            block = slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))
             metric = _metric(bounds.length)
-            columns = self._columns[block]
-            energy = sum(whiten @ Y[:, columns] @ metric @ Y[:, columns].T @ whiten.T for Y in excitations)
-            largest = float(np.linalg.eigvalsh(energy)[-1])
-            scale = 1.0 / largest if largest > 0 else 0.0
+            columns = self._columns[BODY_PARAMETERS * k : BODY_PARAMETERS * (k + 1)]
+            metrics.append(metric)
+            energies.append(sum(whiten @ Y[:, columns] @ metric @ Y[:, columns].T @ whiten.T for Y in excitations))
+        largest = np.array([float(np.linalg.eigvalsh(energy)[-1]) for energy in energies])
+        floor = WEAKEST_BODY * float(largest.max(initial=0.0))
+        for k, (metric, energy) in enumerate(zip(metrics, energies)):
+            scale = 1.0 / max(largest[k], floor) if floor > 0 else 0.0
+            block = slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))
             gain[block, block] = scale * metric
-            energies.append(scale * energy)
+            energies[k] = scale * energy
         total = float(np.linalg.eigvalsh(sum(energies))[-1]) if energies else 0.0
         if total > 0:
             gain[: self.space.body_size, : self.space.body_size] *= bandwidth**2 / total
