@@ -146,37 +146,46 @@ class ShapingSpec:
         units="Hz")
 
 
+ADAPTATION = Adaptation()  # the adaptation keys' defaults are `Adaptation`'s own
+
+
 @dataclass(frozen=True, kw_only=True)
 class AdaptationSpec:
     """The adaptive law (`control/adaptation`): `adaptation = true` for the defaults, or a table."""
 
-    gamma: float = documented("scale of the default adaptation gain Gamma", number(positive=True), default=1.0)
+    gamma: float = documented("scale of the default adaptation gain Gamma", number(positive=True),
+                              default=ADAPTATION.gamma)
     bandwidth: float = documented("the tracking term's bandwidth, in units of the velocity loop's rate",
-                                  number(positive=True), default=8.0)
-    friction: str = documented("the joint friction estimated", choice(FRICTION), default="viscous")
-    rotor_inertia: bool = documented("estimate a rotor inertia per joint", BOOLEAN, default=False)
+                                  number(positive=True), default=ADAPTATION.bandwidth)
+    friction: str = documented("the joint friction estimated", choice(FRICTION), default=ADAPTATION.friction)
+    rotor_inertia: bool = documented("estimate a rotor inertia per joint", BOOLEAN, default=ADAPTATION.rotor_inertia)
     terms: str = documented("\"full\" (every inertial parameter) or \"gravity\" (masses and first moments)",
-                            choice(TERMS), default="full")
+                            choice(TERMS), default=ADAPTATION.terms)
     mass_range: tuple[float, float] = documented("each body's mass within these factors of the URDF's",
-                                                 vector(2, non_negative=True), default=(0.5, 2.0))
+                                                 vector(2, non_negative=True), default=ADAPTATION.mass_range)
     payload: float | None = documented("extra mass allowed on the bodies carrying the task frames",
-                                       number(non_negative=True), default=None, units="kg",
+                                       number(non_negative=True), default=ADAPTATION.payload, units="kg",
                                        default_doc="half the arm's moving mass")
-    radius_factor: float = documented("each body's bounding sphere, times its size", number(positive=True), default=2.0)
+    radius_factor: float = documented("each body's bounding sphere, times its size", number(positive=True),
+                                      default=ADAPTATION.radius_factor)
     identification: bool = documented("add the energy-balance identification (composite adaptation)", BOOLEAN,
-                                      default=True)
+                                      default=ADAPTATION.identification)
     energy_noise: float | None = documented("the expected error of the measured energy balance", number(positive=True),
-                                            default=None, units="J", default_doc="1e-4 of the arm's m g reach")
+                                            default=ADAPTATION.energy_noise, units="J",
+                                            default_doc="1e-4 of the arm's m g reach")
     forgetting: float = documented("rate at which the least-squares gain returns to Gamma", number(non_negative=True),
-                                   default=0.0, units="1/s")
-    coulomb_velocity: float = documented("v_c of the smooth Coulomb term", number(positive=True), default=0.05,
-                                         units="rad/s")
+                                   default=ADAPTATION.forgetting, units="1/s")
+    coulomb_velocity: float = documented("v_c of the smooth Coulomb term", number(positive=True),
+                                         default=ADAPTATION.coulomb_velocity, units="rad/s")
     viscous_max: float | None = documented("upper bound of every viscous coefficient", number(positive=True),
-                                           default=None, units="N m s/rad", default_doc="0.1 B s/rad, <= 0.5 M_ii / T")
+                                           default=ADAPTATION.viscous_max, units="N m s/rad",
+                                           default_doc="0.1 B s/rad, <= 0.5 M_ii / T")
     coulomb_max: float | None = documented("upper bound of every Coulomb coefficient", number(positive=True),
-                                           default=None, units="N m", default_doc="0.1 B, <= 0.5 M_ii v_c / T")
+                                           default=ADAPTATION.coulomb_max, units="N m",
+                                           default_doc="0.1 B, <= 0.5 M_ii v_c / T")
     rotor_inertia_max: float | None = documented("upper bound of every rotor inertia", number(positive=True),
-                                                 default=None, units="kg m^2", default_doc="10 M_ii(q_ref)")
+                                                 default=ADAPTATION.rotor_inertia_max, units="kg m^2",
+                                                 default_doc="10 M_ii(q_ref)")
 
     def build(self) -> Adaptation:
         """The `Adaptation` (its own rules check the values together)."""

@@ -42,7 +42,8 @@ class Adaptation:
             the least-squares weight 1/energy_noise^2); None: 1e-4 of the arm's m g (reach).
         forgetting: [1/s] Rate at which the least-squares gain returns to Gamma (0: never), so that
             estimates keep following a changing payload.
-        coulomb_velocity: [rad/s] v_c of the smooth Coulomb term c tanh(qd / v_c).
+        coulomb_velocity: [rad/s] v_c of the smooth Coulomb term c tanh(qd / v_c) (the package's
+            plants use the same, `sim.plant.COULOMB_VELOCITY`).
         viscous_max: [N m s/rad] Upper bound of every viscous coefficient; None: 0.1 B_i s/rad, and
             at most 0.5 M_ii / T (friction compensation held over a period T feeds the velocity back
             with the loop gain b_i T / M_ii, which the sampled loop survives below 1).
@@ -62,7 +63,7 @@ class Adaptation:
     identification: bool = True
     energy_noise: float | None = None
     forgetting: float = 0.0
-    coulomb_velocity: float = 0.05
+    coulomb_velocity: float = 0.01
     viscous_max: float | None = None
     coulomb_max: float | None = None
     rotor_inertia_max: float | None = None
