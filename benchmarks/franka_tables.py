@@ -10,7 +10,9 @@ franky-sim's posture. Needs the extra: pip install '.[franka]'.
    (`q_reference`); and the model completed with what franky-sim's arm has besides the URDF (the
    hand's load the robot reports, the rotor inertia); then with the adaptive law estimating the
    joints' friction too (`Adaptation(friction="viscous+coulomb")`, rotor inertia estimated where the
-   model lacks it). RMS error over [1 s, end] and over the last 2 s, cycles per wall second, robot
+   model lacks it), as the gradient law alone (identification=False: franky-sim's joints have dry
+   friction, which the energy balance's smooth friction power misstates, so the least-squares term
+   biases the estimates). RMS error over [1 s, end] and over the last 2 s, cycles per wall second, robot
    states without a command of ours, the largest rate of the command the robot applied.
 The containment numbers come from examples/franka/franka_team.py (it prints them).
 """
@@ -28,14 +30,15 @@ from robot_containment.realtime.franka import FrankaArm, FrankaLoop, SimulatedFr
 from robot_containment.realtime.franka.model import FRANKY_SIM_ARMATURE
 
 FULL = {"model_load": True, "armature": FRANKY_SIM_ARMATURE}
-FRICTION = Adaptation(friction="viscous+coulomb")
+FRICTION = Adaptation(friction="viscous+coulomb", identification=False)
 VARIANTS: dict[str, tuple[dict, bool, Adaptation | None]] = {
     "default Controller(arm.robot)": ({}, False, None),
     "q_reference = start posture": ({}, True, None),
     "model + hand load + rotor inertia, start posture": (FULL, True, None),
-    "Adaptation(friction=\"viscous+coulomb\", rotor_inertia=True), URDF model, start posture":
-        ({}, True, Adaptation(friction="viscous+coulomb", rotor_inertia=True)),
-    "Adaptation(friction=\"viscous+coulomb\"), model + hand load + rotor inertia, start posture": (FULL, True, FRICTION),
+    "Adaptation(friction=\"viscous+coulomb\", rotor_inertia=True, identification=False), URDF model, start posture":
+        ({}, True, Adaptation(friction="viscous+coulomb", rotor_inertia=True, identification=False)),
+    "Adaptation(friction=\"viscous+coulomb\", identification=False), model + hand load + rotor inertia, start posture":
+        (FULL, True, FRICTION),
 }
 
 

@@ -7,9 +7,11 @@ default one with `adaptation=Adaptation()` (nothing else given), evaluated every
 torque held in between, tracking the 3 cm circle of `test_any_arm` about its start point.
 Measured on all eleven (`benchmarks/any_arm_table.py --adaptive` prints the README's table, with
 the same runs without adaptation): the RMS of |e| over the last LATE seconds of DURATION goes from
-200-480 mm to 0.2-4.6 mm. The suite runs two of them (each run costs about 40 s): UR5, below 1 mm,
-and the Panda, below 10 mm and at least 20 times better than without adaptation; on both the
-estimates stay in the parameter set and |tau| <= B at every step.
+70-640 mm to 0.25-12.5 mm. The suite runs three of them (each pair of runs costs 5-20 s): UR5, below
+1 mm; the Panda, below 10 mm and at least 20 times better than without adaptation; and so101,
+whose first link is excited 2e7 times less than its last (the adaptation gain's weakest-body floor,
+without which it diverged to 0.5 m), below 10 mm and 20 times better. On all three the estimates
+stay in the parameter set and |tau| <= B at every step.
 """
 
 from __future__ import annotations
@@ -77,7 +79,7 @@ def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, dur
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "tolerance"), [("ur5", TOLERANCE), ("panda", 10 * TOLERANCE)])
+@pytest.mark.parametrize(("name", "tolerance"), [("ur5", TOLERANCE), ("panda", 10 * TOLERANCE), ("so101", 10 * TOLERANCE)])
 def test_adaptation_tracks_the_circle_on_an_arm_that_is_not_its_urdf(name, tolerance):
     case = ARMS[name]
     robot = case.load(load_geometry=False)
