@@ -16,8 +16,10 @@ process; model loading is not included). Not a test: nothing is asserted.
 
 With --adaptive the runs are those of `tests/test_any_arm_adaptive.py` instead (plants with
 masses +-30 %, a payload of 20 % of the moving mass at the task frame, viscous friction 0.1
-N m s/rad; 15 s): the RMS of |e| over the last 5 s without and with `Adaptation()`, the largest
-|tau| over B, and the wall time of the adaptive run.
+N m s/rad; 15 s): the RMS of |e| over the last 5 s without adaptation, with `Adaptation()` (the
+composite law, whose energy-balance identification the paper's scenarios need) and with
+`Adaptation(identification=False)` (the gradient law alone); for the default law the largest |tau|
+over B, the projection's pulls and whether every estimate stayed in the parameter set.
 """
 
 from __future__ import annotations
@@ -106,9 +108,10 @@ def measure_adaptive(module: ModuleType, name: str) -> str:
     robot = case.load(load_geometry=False)
     plain = module.run_real_arm(case, robot, None)
     adaptive = module.run_real_arm(case, robot, Adaptation())
+    gradient = module.run_real_arm(case, robot, Adaptation(identification=False))
     peak = float(np.max(np.abs(adaptive.log.tau_applied) / adaptive.log.torque_limit))
-    return (f"| {name} | {robot.dof} | {plain.rms * 1e3:.3g} | {adaptive.rms * 1e3:.3g} | {peak:.2f} | "
-            f"{adaptive.log.adaptation.pulls} | {adaptive.log.adaptation.inside.all()} |")
+    return (f"| {name} | {robot.dof} | {plain.rms * 1e3:.3g} | {adaptive.rms * 1e3:.3g} | {gradient.rms * 1e3:.3g} | "
+            f"{peak:.2f} | {adaptive.log.adaptation.pulls} | {adaptive.log.adaptation.inside.all()} |")
 
 
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
@@ -136,9 +139,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.adaptive:
         adaptive = acceptance_module("test_any_arm_adaptive")
-        print("| arm | dof | RMS \\|e\\| over 10-15 s, no adaptation [mm] | with `Adaptation()` [mm] | max \\|tau\\| / B "
-              "| projection pulls | estimates in the set |")
-        print("|---|---|---|---|---|---|---|")
+        print("| arm | dof | RMS \\|e\\| over 10-15 s, no adaptation [mm] | with `Adaptation()` [mm] | with "
+              "`Adaptation(identification=False)` [mm] | max \\|tau\\| / B | projection pulls | estimates in the set |")
+        print("|---|---|---|---|---|---|---|---|")
         for name in args.arms:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
