@@ -11,7 +11,15 @@ member:
    T: the estimates held over the next period, written into the model.
 
 The estimates are therefore part of the state carried from one control instant to the next,
-exactly; continuous control has no instants and is refused for adapting controllers.
+exactly. Under continuous control (the ODE loop of `simulate` without a control_period) the
+estimates are integrated states instead, with the integrator's own tableau:
+
+1. `stage`: at stage s of a step, theta_s = theta_0 + dt sum_j a_sj k_j goes into the model and
+   the friction feed-forward (at the stage state) before Pinocchio's calls and the law;
+2. `stage_rate`: after the law, k_s = -P Y(q_s, qd_s, zeta_s, zetadot_s)^T phi_s (the tracking
+   term), with the stage's work qd_s^T tau_s and friction power for the energy balance;
+3. `finish_step`: theta = theta_0 + dt sum_s b_s k_s, the balance's integrals by the same
+   quadrature, then the law's `settle` (least-squares step, projection) at the new state.
 
 In simulation the plant's true parameters theta are known (`true_parameters`), so the log holds
 what the storage V_a = V + 1/2 theta_tilde^T P^-1 theta_tilde of the adaptive law needs: the
@@ -37,17 +45,25 @@ if TYPE_CHECKING:
 PERIOD_TOLERANCE = 1e-12  # relative: the simulation's control period is the controller's
 
 
-def adaptive_law(member: Member, control_period: float | None) -> AdaptiveLaw:
+def adaptive_law(member: Member, control_period: float | None, integrated: bool) -> AdaptiveLaw:
     """The started adaptive law of `member`, checked against the simulation's control period.
 
+    Args:
+        member: The adapting member.
+        control_period: [s] The sample-and-hold period, None for continuous control.
+        integrated: Whether the loop integrates the estimates under continuous control (the ODE
+            loop of `simulate`; a user's own loop through `TeamEvaluator` does not).
+
     Raises:
-        ConfigurationError: Continuous control (None), or a period unlike the controller's
-            `control_period` (the law's update is sized for it).
+        ConfigurationError: Continuous control where the estimates are not integrated, or a
+            period unlike the controller's `control_period` (the law's update is sized for it).
     """
     controller = member.controller
     law = controller.adaptive
     assert law is not None, "the member's controller adapts and was started by its Member"
     if control_period is None:
+        if integrated:
+            return law
         raise ConfigurationError(
             f"robot '{member.name}' adapts its model, and its estimates are updated at control instants: give "
             f"control_period= (the controller's, {controller.control_period:g} s) for sample-and-hold control",
@@ -86,15 +102,22 @@ class AdaptiveMember:
         state: (q, qd) views of the engine's state: what the controller reads at control instants
             (noise included), the true state when a row is logged.
         signals: (phi, zeta, zetadot) views of the law's outputs.
+        stage: (q, qd) views of the stage state and the law's tau_applied output (continuous control).
+        stages: The integrator's stages (continuous control).
         plant: The plant it acts on (for the true parameters), None for a real arm.
         rows: Logged rows.
     """
 
     def __init__(self, law: AdaptiveLaw, bias: np.ndarray, state: tuple[np.ndarray, np.ndarray],
-                 signals: tuple[np.ndarray, np.ndarray, np.ndarray], plant: Plant | None, rows: int) -> None:
-        self.law, self.bias, self.state, self.signals = law, bias, state, signals
+                 signals: tuple[np.ndarray, np.ndarray, np.ndarray], plant: Plant | None, rows: int,
+                 stage: tuple[np.ndarray, np.ndarray, np.ndarray], stages: int) -> None:
+        self.law, self.bias, self.state, self.signals, self.stage_views = law, bias, state, signals, stage
         n, p = law.n, law.space.size
         self._read = np.zeros((5, n))  # q, qd, phi, zeta, zetadot at the last control instant
+        self._start = np.zeros(p)  # theta at the start of the integration step (continuous control)
+        self._rates = np.zeros((stages, p))  # k_s of the tracking term
+        self._work = np.zeros(stages)  # qd_s^T tau_s
+        self._friction = np.zeros((stages, p))  # the friction-power rows at the stages
         model, true, note = true_parameters(law, plant)
         self._plant = None if model is None else (model, model.createData())
         nan = np.full(rows, np.nan)
@@ -115,6 +138,35 @@ class AdaptiveMember:
         """The law's update over the coming period with `applied` [N m] held (the model follows)."""
         q, qd, phi, zeta, zetadot = self._read
         self.law.update(q, qd, phi, zeta, zetadot, applied)
+        self.log.updates += 1
+        self.log.pulls = self.law.pulls - self._pulls
+
+    # ------------------------------------------------------------ continuous control
+    def stage(self, s: int, a: tuple[float, ...], dt: float) -> None:
+        """Stage s of an integration step (`a`: the tableau's row s, dt [s]): theta_s into the model
+        and the friction feed-forward at the stage state (module docstring)."""
+        law = self.law
+        if s == 0:
+            self._start[:] = law.theta
+            theta = self._start
+        else:
+            theta = self._start + dt * (np.asarray(a[:s]) @ self._rates[:s])
+        law.write(theta)
+        law.friction(self.stage_views[1], self.bias, theta)
+
+    def stage_rate(self, s: int) -> None:
+        """After the law at stage s: the tracking term's rate, the work rate and the friction power."""
+        q, qd, tau = self.stage_views
+        self._rates[s] = self.law.rate(q, qd, *self.signals)
+        self._work[s] = float(qd @ tau)
+        self._friction[s] = self.law.friction_power(qd)
+
+    def finish_step(self, b: tuple[float, ...], dt: float) -> None:
+        """The end of an integration step (`b`: the tableau's weights): theta and the energy
+        balance's integrals by the same quadrature, the law's `settle` at the new true state."""
+        weights = dt * np.asarray(b)
+        theta = self._start + weights @ self._rates
+        self.law.settle(theta, *self.state, float(weights @ self._work), weights @ self._friction, interval=dt)
         self.log.updates += 1
         self.log.pulls = self.law.pulls - self._pulls
 

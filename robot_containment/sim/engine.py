@@ -14,7 +14,8 @@ Per evaluation (an RK4 stage, or one call of `Team.commands`):
 Python-evaluated pieces (user references, time-varying weights, non-quadratic sub-tasks) run as
 hooks between 1 and 3. Logging and the RK4 combination are the stepper's. At a control instant
 the adaptive laws of the members that adapt (`sim/adaptive.py`) set their friction feed-forward
-before 2 and update their estimates once the held torques are known.
+before 2 and update their estimates once the held torques are known; under continuous control
+they integrate their estimates with the state (their stage values before 2, their rates after 3).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigurationError, DivergenceError, GraphError, RobotContainmentWarning, StateError
-from ..kernel.binding import DIVERGED, MODE_CONTROL, MODE_HOLD, StepperMember, log_arrays, stepper
+from ..kernel.binding import DIVERGED, MODE_CONTINUOUS, MODE_CONTROL, MODE_HOLD, StepperMember, log_arrays, stepper
 from . import diagnosis
 from .adaptive import AdaptiveMember, adaptive_law
 from .integrators import Integrator, make_integrator
@@ -68,6 +69,9 @@ class TeamEngine:
         acted_on: The plants the members act on when they are not `plants` (stepped plants, which
             advance themselves; None for a real arm): where the adaptive laws' true parameters
             come from.
+        integrate_estimates: Under continuous control, integrate the adaptive laws' estimates
+            with the state (`sim/adaptive.py`; the ODE loop of `simulate`); otherwise adapting
+            controllers need sample-and-hold control.
 
     Attributes:
         x: The state [q_1, qd_1, ..., q_K, qd_K, W_1..W_K, D_1..D_K].
@@ -78,7 +82,7 @@ class TeamEngine:
     def __init__(self, team: Team, plants: Sequence[OdePlant] | None, rows: int, dt: float,
                  integrator: str | Integrator = "rk4", *, control_period: float | None = None,
                  sensor_noise: dict[str, float] | None = None, control_delay: int = 0,
-                 acted_on: Sequence[Plant | None] | None = None) -> None:
+                 acted_on: Sequence[Plant | None] | None = None, integrate_estimates: bool = False) -> None:
         self.team = team
         self.integrator = make_integrator(integrator)
         self.control_period, self.dt = control_period, float(dt)
@@ -139,7 +143,9 @@ class TeamEngine:
         self._exact = [all(self.plants[k].matches(team.members[k].robot.model) and k not in self._adapting
                            for k in block.members) for block in team.blocks]
         acted = list(acted_on) if acted_on is not None else self.plants
+        self._integrate = integrate_estimates and control_period is None
         self.adaptive = [self._adaptive_member(k, rows, acted[k]) for k in self._adapting]
+        self._integrated = self.adaptive if self._integrate else []
 
     def _make_estimators(self) -> list[DerivativeEstimator | None]:
         """A task-acceleration estimator for every member some follower reads with
@@ -163,9 +169,10 @@ class TeamEngine:
         member, offset = self.team.members[k], self.offsets[k]
         n = member.robot.dof
         step = member.controller.step
-        adaptive = AdaptiveMember(adaptive_law(member, self.control_period), member.controller.law.bias,
+        adaptive = AdaptiveMember(adaptive_law(member, self.control_period, self._integrate), member.controller.law.bias,
                                   (self.x[offset : offset + n], self.x[offset + n : offset + 2 * n]),
-                                  (step.phi, step.zeta, step.zetadot), plant, rows)
+                                  (step.phi, step.zeta, step.zetadot), plant, rows, (*self._views[k], step.tau_applied),
+                                  self.integrator.stages)
         self.logs[k].adaptation = adaptive.log
         return adaptive
 
@@ -237,6 +244,9 @@ class TeamEngine:
         """One evaluation at stage `stage` of the current step, time t [s] (module docstring)."""
         st = self.stepper
         st.stage(stage, t)
+        integrated = self._integrated if mode == MODE_CONTINUOUS else []
+        for adaptive in integrated:  # the stage's estimates into the models before Pinocchio reads them
+            adaptive.stage(stage, self.integrator.a[stage], self.dt)
         for call, args in self._pinocchio:
             call(*args)
         for hook in self.hooks:
@@ -252,6 +262,8 @@ class TeamEngine:
             if estimated and mode == MODE_CONTROL:
                 for k in estimated:
                     cast("DerivativeEstimator", self._estimators[k]).update(self.task_velocity[k], out=self.estimate[k])
+        for adaptive in integrated:
+            adaptive.stage_rate(stage)
         st.derivative(stage)
 
     def control_instant(self, t: float) -> None:
@@ -358,6 +370,8 @@ class TeamEngine:
     def advance(self, t_next: float, dt: float) -> None:
         """x <- x(t + dt); raises `DivergenceError` naming the robots whose state diverged."""
         if self.stepper.advance():
+            for adaptive in self._integrated:
+                adaptive.finish_step(self.integrator.b, dt)
             return
         K = len(self.team.members)
 

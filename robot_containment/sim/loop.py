@@ -157,7 +157,7 @@ def _integrate(run: Run, plants: Sequence[Plant], method: Integrator) -> Result:
     steps, dt, ratio = timing.steps, timing.dt, timing.ratio
     engine = TeamEngine(team, cast(Sequence[OdePlant], plants), len(run.logged), dt, method,
                         control_period=timing.control_period, sensor_noise=run.sensor_noise,
-                        control_delay=timing.control_delay)
+                        control_delay=timing.control_delay, integrate_estimates=True)
     engine.initial_state()
     record = run.recorder(engine, integrator=method.name, order=method.order)
     result = record.result

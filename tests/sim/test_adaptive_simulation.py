@@ -12,6 +12,7 @@ from robot_containment.control import Adaptation, Constant, Controller, Harmonic
 from robot_containment.control.subtasks import JointCombinationCost
 from robot_containment.errors import ConfigurationError
 from robot_containment.model.robot import paper_robot
+from robot_containment.sim.evaluation import TeamEvaluator
 from robot_containment.sim.loop import simulate
 from robot_containment.sim.perturbation import perturbed_model
 from robot_containment.sim.plant import PinocchioPlant
@@ -120,9 +121,33 @@ def test_the_results_hold_the_estimates_and_v_a():
     np.testing.assert_allclose(arrays["L_theta_plant"][masses], np.array(MASSES) * log.adaptation.nominal[masses])
 
 
-def test_an_adaptive_controller_needs_sample_and_hold_control_at_its_own_period():
+def test_an_adaptive_controller_runs_at_its_own_period_or_continuously_in_simulate_only():
     team = Team([Leader("L", controller(Adaptation()), Q0, reference=ELLIPSE)])
-    with pytest.raises(ConfigurationError, match=r"robot 'L' adapts its model.*give control_period= \(the controller's, 0.001 s\)"):
-        simulate(team, 0.01, 1e-3)
     with pytest.raises(ConfigurationError, match=r"control_period 0.002 s is not its controller's 0.001 s"):
         simulate(team, 0.01, 1e-3, control_period=2e-3)
+    with pytest.raises(ConfigurationError, match=r"robot 'L' adapts its model.*give control_period= \(the controller's, 0.001 s\)"):
+        TeamEvaluator(team)  # a user's own loop has no integration steps to carry the estimates over
+
+
+def test_under_continuous_control_the_estimates_are_integrated_and_v_a_decreases_at_every_step():
+    """Without a control_period the estimates are integrated states of the RK4 step
+    (`sim/adaptive.py`): on the heavier arm driven unsaturated to a set point 7 cm away by the
+    gradient law, V_a = V (the plant's M) + 1/2 theta_tilde^T P^-1 theta_tilde decreases at every
+    step (continuous time: dV_a/dt = -(e^T dP/de Phi P + edot^T Lambda edot) <= 0); a flipped
+    sign of the rate makes it rise. The composite law tracks the ellipse to 0.1 mm over the last
+    2 s of 12 s (measured 0.058 mm; 0.03 mm under 1 ms sample-and-hold)."""
+    robot = paper_robot("sim_leader_1")
+    target = Constant(robot.task_position(Q0) + np.array([0.05, -0.05]))
+    ctrl = controller(Adaptation(identification=False, bandwidth=2.0))
+    log = simulate(Team([Leader("L", ctrl, Q0, reference=target)]), 1.0, 1e-3,
+                   plants={"L": heavier_plant(ctrl)}).robots[0]
+    assert np.abs(log.tau_applied).max() < 20.0 and log.adaptation.updates == 1000
+    storage = adaptive_storage(log)
+    assert np.max(np.diff(storage)) < 0.0, np.max(np.diff(storage))
+    assert storage[-1] < 0.85 * storage[0]
+    assert np.abs(log.adaptation.theta[-1] - log.adaptation.theta[0]).max() > 1e-3  # the estimates moved
+    ctrl = controller(Adaptation())
+    tracked = simulate(Team([Leader("L", ctrl, Q0, reference=ELLIPSE)]), 12.0, 1e-3,
+                       plants={"L": heavier_plant(ctrl)}).robots[0]
+    assert float(np.sqrt(np.mean(np.sum(tracked.e[-2001:] ** 2, axis=1)))) < 1e-4
+    assert tracked.adaptation.inside.all()

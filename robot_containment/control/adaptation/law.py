@@ -305,16 +305,19 @@ class AdaptiveLaw:
         self._previous = (np.array(q, dtype=float), np.array(qd, dtype=float), np.array(applied, dtype=float))
         self.settle(theta, q, qd, work, friction)
 
-    def settle(self, theta: np.ndarray, q: np.ndarray, qd: np.ndarray, work: float, friction: np.ndarray) -> np.ndarray:
+    def settle(self, theta: np.ndarray, q: np.ndarray, qd: np.ndarray, work: float, friction: np.ndarray,
+               interval: float | None = None) -> np.ndarray:
         """The end of a period (or of an integration step) at the state (q, qd): the least-squares
         step of the energy balance E(q, qd) - E_prev + friction . theta = work since the previous
         call (`friction` the integral of `friction_power`, `work` of qd^T u over the interval),
-        forgetting, the projection onto Theta; the model then holds the result, which is returned."""
-        T = self.period
+        forgetting, the projection onto Theta; the model then holds the result, which is returned.
+        `interval` [s]: the time since the previous call (default: the control period T)."""
+        T = self.period if interval is None else float(interval)
+        decay = self._filter if interval is None else math.exp(-ENERGY_FILTER * T)
         energy = self.energy_row(q, qd)
         if self._energy is not None and self.weight > 0 and self.config.terms == "full":
-            self._A = self._filter * self._A + (energy - self._energy + friction)
-            self._B = self._filter * self._B + work
+            self._A = decay * self._A + (energy - self._energy + friction)
+            self._B = decay * self._B + work
             theta = np.array(theta, dtype=float)
             least_squares_step(self.gain, theta, self._A, self._B, 1.0 / self.weight)
         self._energy = energy
