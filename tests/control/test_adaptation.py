@@ -170,3 +170,16 @@ def test_the_estimates_live_in_the_controllers_copy_of_the_robot():
 def test_bad_options_are_refused_naming_the_key(options, problem):
     with pytest.raises(ConfigurationError, match=problem):
         Adaptation(**options)
+
+
+def test_the_tracking_rate_is_minus_the_gain_times_the_regressors_transpose_times_phi():
+    """`rate` forms Y^T phi without forming Y: against the full Y of `torque_regressor` (the bodies'
+    columns of Pinocchio's regressors, then the joint terms' diagonals) at random states."""
+    law = _adaptive(paper_robot("exp_follower"), friction="viscous+coulomb", rotor_inertia=True).adaptive
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, qd, phi, zeta, zetadot = (rng.normal(size=law.n) for _ in range(5))
+        Y = law.torque_regressor(q, qd, zeta, zetadot)
+        assert Y.shape == (law.n, law.space.size)
+        np.testing.assert_allclose(law.rate(q, qd, phi, zeta, zetadot), -(law.gain @ (Y.T @ phi)), rtol=1e-12,
+                                   atol=1e-12 * np.abs(law.gain).max())

@@ -174,7 +174,7 @@ class AdaptiveLaw:
         """theta_hat = the URDF's parameters (zero joint terms), P = Gamma; the model follows."""
         self.theta = self.nominal.copy()
         self.gain = self.gain0.copy()
-        self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # q, the held torque, friction power
         self._energy: np.ndarray | None = None
         self.restart()
         self.write()
@@ -245,13 +245,19 @@ class AdaptiveLaw:
 
     def torque_regressor(self, q: np.ndarray, qd: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
         """Y of the module docstring (n x p): Y theta = M zetadot + C(q, qd) zeta + G + friction(qd) + Ia zetadot."""
+        bodies = self._body_regressor(q, qd, zeta, zetadot)[:, self._columns]
+        columns = self._joint_columns(qd, zetadot)
+        return np.hstack([bodies, *(np.diag(columns[kind]) for kind in self.kinds)])
+
+    def _body_regressor(self, q: np.ndarray, qd: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
+        """The bodies' columns of every body (n x 10 K, `model.regressor`): the terms' regressor."""
         if self.config.terms == "gravity":
-            bodies = self.regressor.gravity(q)[:, self._columns]
-        else:
-            bodies = self.regressor.torque(q, qd, zeta, zetadot)[:, self._columns]
-        columns = {"viscous": np.diag(qd), "coulomb": np.diag(np.tanh(qd / self.config.coulomb_velocity)),
-                   "rotor_inertia": np.diag(zetadot)}
-        return np.hstack([bodies, *(columns[kind] for kind in self.kinds)])
+            return self.regressor.gravity(q)
+        return self.regressor.torque(q, qd, zeta, zetadot)
+
+    def _joint_columns(self, qd: np.ndarray, zetadot: np.ndarray) -> dict[str, np.ndarray]:
+        """The diagonals of Y's joint-term columns: qd (viscous), tanh(qd / v_c) (Coulomb), zetadot (rotor)."""
+        return {"viscous": qd, "coulomb": np.tanh(qd / self.config.coulomb_velocity), "rotor_inertia": zetadot}
 
     def largest_gravity(self, configurations: np.ndarray) -> np.ndarray:
         """Omega_i of (10) over Theta: an upper bound of |G_i(q; theta)| [N m] for every theta in
@@ -287,7 +293,10 @@ class AdaptiveLaw:
     # ------------------------------------------------------------------ the update
     def rate(self, q: np.ndarray, qd: np.ndarray, phi: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
         """The tracking term's theta_hat_dot = -P Y(q, qd, zeta, zetadot)^T phi [parameter units / s]."""
-        return -(self.gain @ (self.torque_regressor(q, qd, zeta, zetadot).T @ phi))
+        columns = self._joint_columns(qd, zetadot)
+        gradient = np.concatenate([(phi @ self._body_regressor(q, qd, zeta, zetadot))[self._columns],
+                                   *(columns[kind] * phi for kind in self.kinds)])  # Y^T phi, Y not formed
+        return -(self.gain @ gradient)
 
     def update(self, q: np.ndarray, qd: np.ndarray, phi: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray,
                applied: np.ndarray) -> None:
@@ -297,12 +306,13 @@ class AdaptiveLaw:
         the trapezoid rule). `applied` [N m] is the torque held from now until the next call."""
         T = self.period
         theta = self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
+        power = self.friction_power(qd)
         work, friction = 0.0, np.zeros(self.space.size)
         if self._previous is not None:
-            q0, qd0, u0 = self._previous
+            q0, u0, power0 = self._previous
             work = float((q - q0) @ u0)
-            friction = 0.5 * T * (self.friction_power(qd0) + self.friction_power(qd))
-        self._previous = (np.array(q, dtype=float), np.array(qd, dtype=float), np.array(applied, dtype=float))
+            friction = 0.5 * T * (power0 + power)
+        self._previous = (np.array(q, dtype=float), np.array(applied, dtype=float), power)
         self.settle(theta, q, qd, work, friction)
 
     def settle(self, theta: np.ndarray, q: np.ndarray, qd: np.ndarray, work: float, friction: np.ndarray,
