@@ -27,6 +27,7 @@ import pinocchio as pin
 
 from ..errors import ConfigurationError, ModelError, TaskFrameError
 from ..validate import problem_of, unique_names
+from .inertia import mass_matrix
 from .joint_selection import unsupported_joint_error
 
 # Relative tolerance for the inertia checks: URDF files print inertias with 6-8 digits, and a
@@ -242,8 +243,7 @@ def _check_mass_matrix(model: pin.Model, source: str, name: str | None, names: l
     data = model.createData()
     worst = None
     for q in generic_configurations(model):
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = mass_matrix(model, data, q)
         if not np.all(np.isfinite(M)):
             raise ModelError(f"{source}: the joint-space inertia matrix M has non-finite entries at q = {q}; check "
                              "the masses, inertias and origins", robot=name)

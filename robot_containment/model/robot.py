@@ -18,6 +18,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..errors import ModelError, StateError
+from .inertia import mass_matrix
 from .loading import load_model, shipped_urdf_dir
 from .model_checks import check_task_frames, rigid_transform_problem, validate_model
 from .task_map import TaskMap
@@ -352,8 +353,7 @@ class Robot:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) (symmetric), without touching the `update` buffers."""
-        M = np.array(pin.crba(self.model, self._gravity_data, np.ascontiguousarray(q, dtype=float)))
-        return np.triu(M) + np.triu(M, 1).T
+        return mass_matrix(self.model, self._gravity_data, np.ascontiguousarray(q, dtype=float))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G(q) [N m], without touching the `update` buffers."""

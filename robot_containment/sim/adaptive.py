@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from ..control.adaptation import AdaptiveLaw
 from ..errors import ConfigurationError
+from ..model.inertia import mass_matrix
 from .plant import OdePlant, Plant
 from .result import AdaptationLog
 
@@ -181,8 +182,7 @@ class AdaptiveMember:
         if self._plant is None or log.true is None:  # both or neither (`true_parameters`)
             return
         model, data = self._plant
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = mass_matrix(model, data, q)
         log.plant_kinetic_storage[row] = 0.5 * float(phi @ M @ phi)
         tilde = law.theta - log.true
         log.parameter_storage[row] = 0.5 * float(tilde @ np.linalg.solve(law.gain, tilde))

@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike
 
 from .. import validate
 from ..errors import ConfigurationError, DivergenceError, ModelError, StateError
+from ..model.inertia import mass_matrix
 from ..model.loading import load_model
 from ..model.robot import Robot, as_se3
 from .mujoco_urdf import rewrite_urdf, urdf_text
@@ -213,8 +214,7 @@ class MujocoPlant(SteppedPlant):
         data = model.createData()
         q = np.clip(0.3 * np.arange(1, self.dof + 1) / self.dof - 0.1, model.lowerPositionLimit,
                     model.upperPositionLimit)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = mass_matrix(model, data, q)
         G = pin.computeGeneralizedGravity(model, data, q)
         scale = max(1.0, float(np.abs(M).max()))
         dM = float(np.abs(self.mass_matrix(q) - M).max())
