@@ -85,8 +85,9 @@ def test_two_worker_local_cluster_gives_the_serial_table_bit_for_bit(tmp_path: P
 
 
 def test_a_killed_worker_has_its_points_retried_and_the_study_completes(tmp_path: Path) -> None:
-    # a point of 30 s of simulation takes about 1.5 s (longer on a busy machine): points remain when one is stored
-    path = grid_study(tmp_path, points=8, duration=30.0)
+    # a point of 90 s of simulation takes about 4-7 s on this machine; with 2 workers 6 points remain when the first
+    # is stored (at 30 s a CI run once stored all 8 before the poll saw the first: the test must not race the study)
+    path = grid_study(tmp_path, points=8, duration=90.0)
     out = tmp_path / "out"
     proc = start(str(path), "--workers", "2", "--out", str(out), "--no-figures", cwd=tmp_path)
     try:
@@ -106,8 +107,8 @@ def test_a_killed_worker_has_its_points_retried_and_the_study_completes(tmp_path
 
 
 def test_a_killed_command_reruns_only_the_missing_points(tmp_path: Path) -> None:
-    # a point of 20 s of simulation takes about 1 s (longer on a busy machine): points remain when two are stored
-    path = grid_study(tmp_path, points=8, duration=20.0)
+    # a point of 60 s of simulation takes about 3-5 s on this machine: points remain when two are stored
+    path = grid_study(tmp_path, points=8, duration=60.0)
     out = tmp_path / "out"
     proc = start(str(path), "--workers", "0", "--out", str(out), "--no-figures", cwd=tmp_path)
     try:
