@@ -105,7 +105,8 @@ SET_VISIBLE = """([path, visible]) => {
   window.viewer.set_dirty();
 }"""
 
-TWO_FRAMES = "() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))"
+# two rendered frames, or 2 s when the page renders none (a page without frames must not hang the test)
+TWO_FRAMES = "() => new Promise(r => { requestAnimationFrame(() => requestAnimationFrame(r)); setTimeout(r, 2000); })"
 
 
 def wait_for_scene(page: Any, required: list[str], timeout: float = 30.0) -> dict[str, int]:
