@@ -104,15 +104,21 @@ class AdaptiveMember:
             (noise included), the true state when a row is logged.
         signals: (phi, zeta, zetadot) views of the law's outputs.
         stage: (q, qd) views of the stage state and the law's tau_applied output (continuous control).
-        stages: The integrator's stages (continuous control).
+        tableau: (a, b) of the integrator, (stages, stages) and (stages,) (continuous control).
+        dt: [s] The integration step (continuous control).
         plant: The plant it acts on (for the true parameters), None for a real arm.
         rows: Logged rows.
     """
 
     def __init__(self, law: AdaptiveLaw, bias: np.ndarray, state: tuple[np.ndarray, np.ndarray],
                  signals: tuple[np.ndarray, np.ndarray, np.ndarray], plant: Plant | None, rows: int,
-                 stage: tuple[np.ndarray, np.ndarray, np.ndarray], stages: int) -> None:
+                 stage: tuple[np.ndarray, np.ndarray, np.ndarray], tableau: tuple[np.ndarray, np.ndarray],
+                 dt: float) -> None:
         self.law, self.bias, self.state, self.signals, self.stage_views = law, bias, state, signals, stage
+        a, b = tableau
+        self._dt = float(dt)
+        self._a, self._weights = dt * np.asarray(a, dtype=float), dt * np.asarray(b, dtype=float)  # dt a_sj, dt b_s
+        stages = len(self._weights)
         n, p = law.n, law.space.size
         self._read = np.zeros((5, n))  # q, qd, phi, zeta, zetadot at the last control instant
         self._start = np.zeros(p)  # theta at the start of the integration step (continuous control)
@@ -143,15 +149,15 @@ class AdaptiveMember:
         self.log.pulls = self.law.pulls - self._pulls
 
     # ------------------------------------------------------------ continuous control
-    def stage(self, s: int, a: tuple[float, ...], dt: float) -> None:
-        """Stage s of an integration step (`a`: the tableau's row s, dt [s]): theta_s into the model
-        and the friction feed-forward at the stage state (module docstring)."""
+    def stage(self, s: int) -> None:
+        """Stage s of an integration step: theta_s into the model and the friction feed-forward at
+        the stage state (module docstring)."""
         law = self.law
         if s == 0:
             self._start[:] = law.theta
             theta = self._start
         else:
-            theta = self._start + dt * (np.asarray(a[:s]) @ self._rates[:s])
+            theta = self._start + self._a[s, :s] @ self._rates[:s]
         law.write(theta)
         law.friction(self.stage_views[1], self.bias, theta)
 
@@ -162,12 +168,13 @@ class AdaptiveMember:
         self._work[s] = float(qd @ tau)
         self._friction[s] = self.law.friction_power(qd)
 
-    def finish_step(self, b: tuple[float, ...], dt: float) -> None:
-        """The end of an integration step (`b`: the tableau's weights): theta and the energy
-        balance's integrals by the same quadrature, the law's `settle` at the new true state."""
-        weights = dt * np.asarray(b)
+    def finish_step(self) -> None:
+        """The end of an integration step: theta and the energy balance's integrals by the tableau's
+        weights, the law's `settle` at the new true state."""
+        weights = self._weights
         theta = self._start + weights @ self._rates
-        self.law.settle(theta, *self.state, float(weights @ self._work), weights @ self._friction, interval=dt)
+        self.law.settle(theta, *self.state, float(weights @ self._work), weights @ self._friction,
+                        interval=self._dt)
         self.log.updates += 1
         self.log.pulls = self.law.pulls - self._pulls
 

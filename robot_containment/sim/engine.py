@@ -172,7 +172,7 @@ class TeamEngine:
         adaptive = AdaptiveMember(adaptive_law(member, self.control_period, self._integrate), member.controller.law.bias,
                                   (self.x[offset : offset + n], self.x[offset + n : offset + 2 * n]),
                                   (step.phi, step.zeta, step.zetadot), plant, rows, (*self._views[k], step.tau_applied),
-                                  self.integrator.stages)
+                                  (np.array(self.integrator.a), np.array(self.integrator.b)), self.dt)
         self.logs[k].adaptation = adaptive.log
         return adaptive
 
@@ -246,7 +246,7 @@ class TeamEngine:
         st.stage(stage, t)
         integrated = self._integrated if mode == MODE_CONTINUOUS else []
         for adaptive in integrated:  # the stage's estimates into the models before Pinocchio reads them
-            adaptive.stage(stage, self.integrator.a[stage], self.dt)
+            adaptive.stage(stage)
         for call, args in self._pinocchio:
             call(*args)
         for hook in self.hooks:
@@ -371,7 +371,7 @@ class TeamEngine:
         """x <- x(t + dt); raises `DivergenceError` naming the robots whose state diverged."""
         if self.stepper.advance():
             for adaptive in self._integrated:
-                adaptive.finish_step(self.integrator.b, dt)
+                adaptive.finish_step()
             return
         K = len(self.team.members)
 
