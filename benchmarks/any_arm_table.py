@@ -16,7 +16,7 @@ process; model loading is not included). Not a test: nothing is asserted.
 
 With --adaptive the runs are those of `tests/test_any_arm_adaptive.py` instead (plants with
 masses +-30 %, a payload of 20 % of the moving mass at the task frame, viscous friction 0.1
-N m s/rad; 15 s): the RMS of |e| over the last 5 s without adaptation, with `Adaptation()` (the
+N m s/rad; 20 s): the RMS of |e| over 10-20 s without adaptation, with `Adaptation()` (the
 composite law, whose energy-balance identification the paper's scenarios need) and with
 `Adaptation(identification=False)` (the gradient law alone); for the default law the largest |tau|
 over B, the projection's pulls and whether every estimate stayed in the parameter set.
@@ -139,7 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.adaptive:
         adaptive = acceptance_module("test_any_arm_adaptive")
-        print("| arm | dof | RMS \\|e\\| over 10-15 s, no adaptation [mm] | with `Adaptation()` [mm] | with "
+        print("| arm | dof | RMS \\|e\\| over 10-20 s, no adaptation [mm] | with `Adaptation()` [mm] | with "
               "`Adaptation(identification=False)` [mm] | max \\|tau\\| / B | projection pulls | estimates in the set |")
         print("|---|---|---|---|---|---|---|---|")
         for name in args.arms:

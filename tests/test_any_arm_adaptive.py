@@ -6,12 +6,13 @@ URDF does not know), and viscous friction 0.1 N m s/rad on every joint. The cont
 default one with `adaptation=Adaptation()` (nothing else given), evaluated every 1 ms with the
 torque held in between, tracking the 3 cm circle of `test_any_arm` about its start point.
 Measured on all eleven (`benchmarks/any_arm_table.py --adaptive` prints the README's table, with
-the same runs without adaptation): the RMS of |e| over the last LATE seconds of DURATION goes from
-70-640 mm to 0.25-12.5 mm. The suite runs three of them (each pair of runs costs 5-20 s): UR5, below
-1 mm; the Panda, below 10 mm and at least 20 times better than without adaptation; and so101,
-whose first link is excited 2e7 times less than its last (the adaptation gain's weakest-body floor,
-without which it diverged to 0.5 m), below 10 mm and 20 times better. On all three the estimates
-stay in the parameter set and |tau| <= B at every step.
+the same runs without adaptation): the RMS of |e| over 10-20 s goes from 70-640 mm to 0.08-8.6 mm
+(below 1 mm on seven). The suite runs three of them (each pair of runs costs 5-20 s): UR5 and so101
+(whose first link is excited 2e7 times less than its last: the adaptation gain's weakest-body
+floor, without which it diverged to 0.5 m), below 1 mm; the Panda, whose small circle excites
+few of its parameters (the least-squares gain shrinks and slows the tracking term), below 10 mm
+and at least 20 times better than without adaptation. On all three the estimates stay in the
+parameter set and |tau| <= B at every step.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ from robot_containment.sim.loop import simulate
 from robot_containment.sim.plant import PinocchioPlant
 from robot_containment.sim.result import RobotLog
 
-DURATION = 15.0  # [s]
-LATE = 5.0  # [s] the RMS error is taken over the last LATE seconds
+DURATION = 20.0  # [s]
+LATE = 10.0  # [s] the RMS error is taken over the last LATE seconds (10-20 s)
 MASS_SPREAD = 0.3  # masses and inertias x [1 - spread, 1 + spread]
 PAYLOAD = 0.2  # of the moving mass, at the task frame
 VISCOUS = 0.1  # [N m s/rad]
@@ -79,7 +80,7 @@ def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, dur
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "tolerance"), [("ur5", TOLERANCE), ("panda", 10 * TOLERANCE), ("so101", 10 * TOLERANCE)])
+@pytest.mark.parametrize(("name", "tolerance"), [("ur5", TOLERANCE), ("so101", TOLERANCE), ("panda", 10 * TOLERANCE)])
 def test_adaptation_tracks_the_circle_on_an_arm_that_is_not_its_urdf(name, tolerance):
     case = ARMS[name]
     robot = case.load(load_geometry=False)

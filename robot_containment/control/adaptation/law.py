@@ -26,7 +26,11 @@ WEAKEST_BODY times the most excited one, such as a first link that only turns ab
 is scaled as if excited that much: its gain would otherwise be 1e5-1e8 times the others', and
 every period's update would leave the parameter set far behind), all together at the bandwidth
 omega_a = kappa omega, omega = min_i sigma_i / M_ii(q_ref) the velocity loop's rate, capped by
-sqrt(0.25 omega / T) (the sampled adaptation loop of the over-damped velocity loop stays monotone).
+sqrt(omega / T): the sampled loop of phi (rate omega) and the adaptation (an integrator of phi at
+omega_a^2) has the poles (z - 1)^2 + omega T (z - 1) + omega_a^2 T^2 = 0, |z|^2 = 1 - omega T +
+omega_a^2 T^2, stable while T omega_a^2 < omega. omega is the slowest joint's rate and the most
+excited directions belong to faster joints, which leaves a margin: four times this gain made the
+UR5 and the Panda oscillate (README's arms, `benchmarks/any_arm_table.py --adaptive`).
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ from .parameters import ParameterSet, body_bounds
 SAMPLED_FRICTION = 0.5  # b_i T / M_ii and c_i T / (v_c M_ii) at the most: the friction compensation held over a
 # period T is positive velocity feedback of that loop gain, which the sampled loop survives below 1
 ENERGY_FILTER = 5.0  # [1/s] the energy balance's filter rate
-SAMPLED_LIMIT = 0.25  # T omega_a^2 / omega at the most (the sampled adaptation loop)
+SAMPLED_LIMIT = 1.0  # T omega_a^2 / omega at the most (the sampled adaptation loop's stability)
 WEAKEST_BODY = 1e-3  # of the most excited body's excitation: the least a body's gain is sized for (module docstring)
 NOISE_FRACTION = 1e-4  # default energy_noise: this fraction of m g (reach)
 
