@@ -14,7 +14,8 @@ of the adaptive law takes its largest value over Theta (`largest_gravity`). Join
 
 The projection of an update x onto Theta is done in the metric of the adaptation gain P (the
 Lyapunov function carries 1/2 theta_tilde^T P^-1 theta_tilde), by cutting planes: halfspaces that
-contain all of Theta (v^T J(pi) v >= 0 for every eigenvector v of a negative eigenvalue of J;
+contain all of Theta (v^T J(pi) v >= 0 for every eigenvector v of a negative or nearly null
+eigenvalue of J, and for the sums and differences of their pairs;
 tr(Q J) >= 0; a mass bound; a joint bound), accumulated while the point violates them, x projected
 onto their intersection. The P^-1-metric projection onto a convex set that contains the true
 theta never increases |theta_hat - theta|_{P^-1}, so the projection keeps the storage argument (it
@@ -44,6 +45,7 @@ ACTIVE = 1e-9  # a cut whose multiplier is below this fraction of the largest is
 PULL_ANCHOR = 0.01  # the fallback pulls towards the previous estimate moved this fraction towards `interior`
 PULL_STEPS = 40  # bisection steps of the fallback (the segment to the previous estimate, to 1e-12 of its length)
 MIN_MASS_FRACTION = 1e-3  # of the nominal mass: the smallest lower mass bound (a body never loses its mass)
+NEAR_NULL = 1e-6  # of J's largest eigenvalue: an eigenvalue below it is nearly null (its direction is cut)
 MIN_SIZE = 0.02  # [m] the smallest body size l_b and sphere radius
 
 
@@ -153,9 +155,15 @@ class ParameterSet:
             block = slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))
             if negative:
                 values, vectors = np.linalg.eigh((self._maps[k] @ theta[block]).reshape(4, 4))
-                for value, v in zip(values, vectors.T):  # every negative direction: a rod's J has two null ones
-                    if value < -tolerance:
-                        halfspace(block, self._maps[k].T @ np.outer(v, v).ravel(), 0.0)
+                near = vectors[:, values < NEAR_NULL * max(float(values[-1]), tolerance)]  # the negative and
+                # nearly null directions: a rod's J has two null ones, and a cut per eigenvector leaves their
+                # plane's off-diagonal free; the pairs' sums and differences cut it too
+                directions = list(near.T)
+                for i in range(near.shape[1]):
+                    for j in range(i + 1, near.shape[1]):
+                        directions += [(near[:, i] + near[:, j]) / np.sqrt(2), (near[:, i] - near[:, j]) / np.sqrt(2)]
+                for v in directions:
+                    halfspace(block, self._maps[k].T @ np.outer(v, v).ravel(), 0.0)
             if sphere:
                 halfspace(block, self._sphere_rows[k], 0.0)
             if light:
