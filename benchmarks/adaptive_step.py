@@ -11,7 +11,10 @@ Timed interleaved in one process (`run.interleaved`: A B A B ..., medians of the
   circle, 1 ms sample-and-hold): consecutive states, as the update meets them (random states make
   every energy balance a jump far outside the parameter set, the projection's worst case);
 - floor of the closed loop: `run.loop_floor` (RK4, four stages) plus the update's calls once per
-  control instant; ours: `simulate` of one adaptive leader under sample-and-hold control at 1 ms.
+  control instant; ours: `simulate` of one adaptive leader under sample-and-hold control at 1 ms,
+  on a plant that is its model and on one that is not (masses and inertias x 1.2, viscous friction
+  0.1 N m s/rad): there the estimates move to the parameter set's boundary and stay on it, and
+  every update's projection has to bring them back.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ from run import arm, floor_call, interleaved, loop_floor, random_states, repeat
 from robot_containment import Adaptation, Controller
 from robot_containment.control import Harmonic
 from robot_containment.sim.loop import simulate
+from robot_containment.sim.perturbation import perturbed_model
+from robot_containment.sim.plant import PinocchioPlant
 from robot_containment.team.graph import Leader, Team
 
 
@@ -78,10 +83,15 @@ def bench(name: str, rounds: int) -> str:
     step = interleaved(repeat(controller.compute, states, per_round), repeat(update_floor(robot), states, per_round),
                        rounds)
 
-    def loop() -> None:
+    def loop(plants: dict[str, PinocchioPlant] | None = None) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            simulate(team(), 1.0, 1e-3, control_period=1e-3)
+            simulate(team(), 1.0, 1e-3, control_period=1e-3, plants=plants)
+
+    heavier = perturbed_model(robot.model, mass_scale=1.2, inertia_scale=1.2)
+
+    def unlike() -> None:
+        loop({"L": PinocchioPlant(heavier, name="L", viscous_friction=0.1)})
 
     stages, updates = loop_floor(team(), 1001, 4), update_floor(robot)
 
@@ -91,9 +101,10 @@ def bench(name: str, rounds: int) -> str:
             updates(*states[k % len(states)][:2])
 
     closed = interleaved(loop, floor, max(3, rounds // 5))
+    other = interleaved(unlike, floor, max(3, rounds // 5))
     return (f"| {name} | {step['ours_s'] / per_round * 1e6:.0f} | {step['floor_s'] / per_round * 1e6:.0f} | "
             f"{step['ratio_median']:.1f} ({step['ratio_min']:.1f}-{step['ratio_max']:.1f}) | {closed['ours_s']:.2f} | "
-            f"{closed['floor_s']:.3f} | {closed['ratio_median']:.1f} |")
+            f"{closed['floor_s']:.3f} | {closed['ratio_median']:.1f} | {other['ours_s']:.2f} | {other['ratio_median']:.1f} |")
 
 
 def main() -> None:
@@ -102,8 +113,8 @@ def main() -> None:
     args = parser.parse_args()
     warnings.simplefilter("ignore")  # random states trip the guards' warnings; timing only here
     print("| arm | adaptive step [us] | its floor [us] | ratio (median, min-max) | closed loop, 1 s [s] | its floor [s] "
-          "| ratio |")
-    print("|---|---|---|---|---|---|---|")
+          "| ratio | closed loop, plant unlike the model [s] | ratio |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in ("planar-3", "ur5", "panda"):
         print(bench(name, args.rounds), flush=True)
 

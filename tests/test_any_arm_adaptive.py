@@ -6,13 +6,14 @@ URDF does not know), and viscous friction 0.1 N m s/rad on every joint. The cont
 default one with `adaptation=Adaptation()` (nothing else given), evaluated every 1 ms with the
 torque held in between, tracking the 3 cm circle of `test_any_arm` about its start point.
 Measured on all eleven (`benchmarks/any_arm_table.py --adaptive` prints the README's table, with
-the same runs without adaptation): the RMS of |e| over 10-20 s goes from 70-640 mm to 0.08-8.6 mm
-(below 1 mm on seven). The suite runs three of them (each pair of runs costs 5-20 s): UR5 and so101
-(whose first link is excited 2e7 times less than its last: the adaptation gain's weakest-body
-floor, without which it diverged to 0.5 m), below 1 mm; the Panda, whose small circle excites
-few of its parameters (the least-squares gain shrinks and slows the tracking term), below 10 mm
-and at least 20 times better than without adaptation. On all three the estimates stay in the
-parameter set and |tau| <= B at every step.
+the same runs without adaptation): the RMS of |e| over 10-20 s goes from 70-640 mm to 0.2-10 mm.
+The suite runs three of them (each pair of runs costs 5-20 s): UR5, below 1 mm; the Panda, below
+10 mm and at least 20 times better than without adaptation; and so101, whose first link is excited
+2e7 times less than its last (the adaptation gain's weakest-body floor, without which it diverged
+to 0.5 m), below 10 mm and 20 times better. On all three the estimates stay in the parameter set
+and |tau| <= B at every step. The gain's cap leaves a margin for a real loop's delay: UR5 with the
+torque applied three periods after the state it was computed from still tracks below 1 mm, where
+four times the gain loses it.
 """
 
 from __future__ import annotations
@@ -63,8 +64,10 @@ class AdaptiveRun:
     rms: float  # [m] RMS of |e| over the last LATE seconds
 
 
-def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, duration: float = DURATION) -> AdaptiveRun:
-    """The circle of `test_any_arm` on `real_arm`, with or without adaptation."""
+def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, duration: float = DURATION,
+                 control_delay: int = 0) -> AdaptiveRun:
+    """The circle of `test_any_arm` on `real_arm`, with or without adaptation, the torque applied
+    `control_delay` periods after the state it was computed from."""
     q0 = np.array(case.q0)
     options = {} if case.torque_limit is None else {"torque_limit": list(case.torque_limit)}
     with warnings.catch_warnings():
@@ -72,7 +75,8 @@ def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, dur
         controller = Controller(robot, q_reference=q0, adaptation=adaptation, **options)
         team = Team([Leader(case.name, controller, q0, reference=circle_reference(robot, q0))])
         seed = sorted(ARMS).index(case.name)
-        result = simulate(team, duration, STEP, control_period=STEP, plants={case.name: real_arm(robot, seed)})
+        result = simulate(team, duration, STEP, control_period=STEP, control_delay=control_delay,
+                          plants={case.name: real_arm(robot, seed)})
     log, t = result.robots[0], result.t
     late = t >= t[-1] - LATE
     rms = float(np.sqrt(np.mean(np.sum(log.e[late] ** 2, axis=1))))
@@ -80,7 +84,7 @@ def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, dur
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "tolerance"), [("ur5", TOLERANCE), ("so101", TOLERANCE), ("panda", 10 * TOLERANCE)])
+@pytest.mark.parametrize(("name", "tolerance"), [("ur5", TOLERANCE), ("panda", 10 * TOLERANCE), ("so101", 10 * TOLERANCE)])
 def test_adaptation_tracks_the_circle_on_an_arm_that_is_not_its_urdf(name, tolerance):
     case = ARMS[name]
     robot = case.load(load_geometry=False)
@@ -90,3 +94,26 @@ def test_adaptation_tracks_the_circle_on_an_arm_that_is_not_its_urdf(name, toler
     assert np.all(np.abs(run.log.tau_applied) <= run.log.torque_limit * (1 + 1e-12))
     plain = run_real_arm(case, robot, None)
     assert plain.rms > 20 * run.rms, (name, plain.rms, run.rms)
+
+
+@pytest.mark.slow
+def test_the_default_adaptation_gain_leaves_a_margin_for_the_loops_delay():
+    """The cap of the adaptation bandwidth (`control/adaptation/law.py`: T omega_a^2 / omega <= 0.25,
+    half the stability limit 1 / (1 + d) of a loop with d = 1 period of delay) holds up to three
+    periods: UR5 under the gradient law (the loop the cap is for) with every torque applied three
+    periods after the state it was computed from tracks below 1 mm over the last 5 of 10 s
+    (measured 0.08 mm, as without delay), where four
+    times the gain loses the circle (measured 103 mm; it made the simulated FR3 over libfranka
+    diverge)."""
+    case = ARMS["ur5"]
+    robot = case.load(load_geometry=False)
+    def late_rms(adaptation: Adaptation) -> tuple[float, AdaptiveRun]:
+        run = run_real_arm(case, robot, adaptation, duration=10.0, control_delay=3)
+        late = run.t >= 5.0
+        return float(np.sqrt(np.mean(np.sum(run.log.e[late] ** 2, axis=1)))), run
+
+    rms, run = late_rms(Adaptation(identification=False))
+    assert rms < TOLERANCE, rms
+    assert np.all(np.abs(run.log.tau_applied) <= run.log.torque_limit * (1 + 1e-12))
+    faster, _ = late_rms(Adaptation(identification=False, gamma=4.0))
+    assert faster > 10 * TOLERANCE, faster

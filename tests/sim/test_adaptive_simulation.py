@@ -47,13 +47,10 @@ def test_the_simulation_is_the_controllers_own_loop_with_the_torque_held_over_ea
     per period and stepping the plant by RK4 with that torque held, gives the same motion and the
     same estimates (to what the estimates' sensitivity leaves of rounding: the two loops differ by
     1e-12 in their inputs, which the least-squares gain and the projection's active cuts amplify
-    up to about 1e6 times). The wiring is what is compared, at half the default bandwidth: at the
-    default the projection's fallback pulls of the first periods (bisections to 1e-12) amplify
-    those differences to 2.4e-4 in two estimates."""
+    up to about 1e6 times)."""
     target = np.array([-0.45, 0.65])
-    adaptation = Adaptation(bandwidth=8.0)
-    log = run(controller(adaptation), 0.2, Constant(target))
-    ctrl = controller(adaptation)
+    log = run(controller(Adaptation()), 0.2, Constant(target))
+    ctrl = controller(Adaptation())
     plant = heavier_plant(ctrl)
     q, qd, dt = Q0.copy(), np.zeros(3), 1e-3
 

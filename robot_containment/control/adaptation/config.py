@@ -53,7 +53,7 @@ class Adaptation:
     """
 
     gamma: float = 1.0
-    bandwidth: float = 16.0
+    bandwidth: float = 8.0
     friction: str = "viscous"
     rotor_inertia: bool = False
     terms: str = "full"

@@ -26,11 +26,14 @@ WEAKEST_BODY times the most excited one, such as a first link that only turns ab
 is scaled as if excited that much: its gain would otherwise be 1e5-1e8 times the others', and
 every period's update would leave the parameter set far behind), all together at the bandwidth
 omega_a = kappa omega, omega = min_i sigma_i / M_ii(q_ref) the velocity loop's rate, capped by
-sqrt(omega / T): the sampled loop of phi (rate omega) and the adaptation (an integrator of phi at
-omega_a^2) has the poles (z - 1)^2 + omega T (z - 1) + omega_a^2 T^2 = 0, |z|^2 = 1 - omega T +
-omega_a^2 T^2, stable while T omega_a^2 < omega. omega is the slowest joint's rate and the most
-excited directions belong to faster joints, which leaves a margin: four times this gain made the
-UR5 and the Panda oscillate (README's arms, `benchmarks/any_arm_table.py --adaptive`).
+sqrt(0.25 omega / T). The sampled loop of phi (rate omega) and the adaptation (an integrator of phi
+at omega_a^2), with d periods between reading the state and applying the torque, has the poles
+(z - 1)(z - 1 + omega T) z^d + omega_a^2 T^2 = 0, inside the unit circle while T omega_a^2 / omega <
+1 / (1 + d) (omega T << 1): 1 without delay (the package's sample-and-hold simulation), 1/2 with the
+period a real robot's loop takes (libfranka applies a torque in the cycle after the state it was
+computed from). 0.25 is half the one-period limit and stays stable up to three periods of delay:
+four times the gain tracks better in the simulator without delay, but made the simulated FR3 over
+libfranka diverge, and UR5 with two periods of delay.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ from .parameters import ParameterSet, body_bounds
 SAMPLED_FRICTION = 0.5  # b_i T / M_ii and c_i T / (v_c M_ii) at the most: the friction compensation held over a
 # period T is positive velocity feedback of that loop gain, which the sampled loop survives below 1
 ENERGY_FILTER = 5.0  # [1/s] the energy balance's filter rate
-SAMPLED_LIMIT = 1.0  # T omega_a^2 / omega at the most (the sampled adaptation loop's stability)
+SAMPLED_LIMIT = 0.25  # T omega_a^2 / omega at the most (module docstring)
 WEAKEST_BODY = 1e-3  # of the most excited body's excitation: the least a body's gain is sized for (module docstring)
 NOISE_FRACTION = 1e-4  # default energy_noise: this fraction of m g (reach)
 
