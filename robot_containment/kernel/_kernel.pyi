@@ -25,6 +25,8 @@ MAX_TASK: int
 MAX_MEMBERS: int
 MAX_NEIGHBOURS: int
 MAX_STAGES: int
+CUT_WIDTH: int
+CUTS_PER_BODY: int
 DIVERGED: float
 CYCLE_MIN_STEP: float
 
@@ -35,6 +37,13 @@ def parameter_check(bodies: int, joints: int, tolerance: float, theta: np.ndarra
                     spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray, found: np.ndarray, /) -> int:
     """The number of the parameter set's constraints theta violates (0: theta is in it), each written
     into `found` (see estimates.c)."""
+
+def parameter_cuts(bodies: int, joints: int, tolerance: float, near_null: float, theta: np.ndarray, maps: np.ndarray,
+                   spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray, cuts: np.ndarray, /) -> int:
+    """The number of halfspaces written into `cuts`, one per constraint theta violates (see estimates.c)."""
+
+def nonnegative_qp(G: np.ndarray, h: np.ndarray, lam: np.ndarray, /) -> bool:
+    """argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam into `lam`; whether the active set converged."""
 
 def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float, /) -> None:
     """One recursive least-squares step of row . theta = target, on gain and theta in place."""

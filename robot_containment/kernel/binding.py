@@ -62,6 +62,8 @@ ACCELERATIONS: dict[str, int] = {  # a follower's neighbours' task accelerations
 DIVERGED: float = _kernel.DIVERGED  # [rad, rad/s, J] a state entry this large means the integration diverged
 CYCLE_MIN_STEP: float = _kernel.CYCLE_MIN_STEP  # a cycle's Newton line search stalls below this step fraction
 MAX_STAGES = _kernel.MAX_STAGES  # stages of an explicit Runge-Kutta tableau
+CUT_WIDTH = _kernel.CUT_WIDTH  # a row of `ParameterBounds.cuts`
+CUTS_PER_BODY = _kernel.CUTS_PER_BODY  # the most cuts per body
 MAX_FRAMES = _kernel.MAX_FRAMES  # task frames of one robot
 MAX_TASK = _kernel.MAX_TASK  # task rows of one robot
 MAX_MEMBERS = _kernel.MAX_MEMBERS  # robots of one team
@@ -448,11 +450,36 @@ class ParameterBounds:
         self._found = np.zeros(5 * len(masses) + 2 * len(upper))
         self.bodies = self._found[: 5 * len(masses)].reshape(len(masses), 5)
         self.joints = self._found[5 * len(masses):].reshape(len(upper), 2)
+        self._cuts = np.zeros((CUTS_PER_BODY * len(masses) + len(upper), CUT_WIDTH))
 
     def violated(self, theta: np.ndarray) -> int:
         """How many constraints theta (a contiguous float64 vector) violates: 0 when it is in the set."""
         return _kernel.parameter_check(len(self._masses), len(self._upper), self._tolerance, theta, self._maps,
                                        self._spheres, self._masses, self._upper, self._found)
+
+    def cuts(self, theta: np.ndarray, near_null: float) -> np.ndarray:
+        """The halfspaces c . theta >= d of the constraints theta (a contiguous float64 vector)
+        violates, one row each (none: theta is in the set): the index of c's first entry in theta,
+        its width (10 for a body, 1 for a joint term), d, and c (zero-padded to 10). A body whose
+        pseudo-inertia J_b is not positive semidefinite is cut at v^T J_b v >= 0 for every
+        eigenvector v of an eigenvalue below near_null times its largest, and for the sums and
+        differences of their pairs (over sqrt 2). A view, overwritten by the next call."""
+        count = _kernel.parameter_cuts(len(self._masses), len(self._upper), self._tolerance, float(near_null), theta,
+                                       self._maps, self._spheres, self._masses, self._upper, self._cuts)
+        return self._cuts[:count]
+
+
+def nonnegative_qp(G: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam (G (k, k) positive definite),
+    by Lawson and Hanson's active set (`estimates.c`).
+
+    Raises:
+        RuntimeError: The active set did not converge, or a passive block of G is not positive definite.
+    """
+    lam = np.zeros(len(h))
+    if not _kernel.nonnegative_qp(np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(h, dtype=float), lam):
+        raise RuntimeError("nonnegative_qp: the active set did not converge")
+    return lam
 
 
 def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float) -> None:

@@ -7,7 +7,9 @@
    bounds, gain (p, p) the symmetric least-squares gain P. The test writes what it finds into
    `found` (row-major (K, 5) then (joints, 2)): per body 1.0 where J_b >= 0, the sphere, the lower
    and the upper mass bound are violated (else 0.0) and the body's absolute tolerance; per joint
-   term its lower and upper bound. */
+   term its lower and upper bound. The cuts (`parameter_cuts`) are the halfspaces c . theta >= d
+   of the constraints violated, each a row of CUT_WIDTH: the index of its first parameter in theta,
+   its width (10 for a body, 1 for a joint term), d, and its coefficients. */
 #include "kernel.h"
 
 #define BODY_PARAMETERS 10
@@ -22,45 +24,219 @@ static int indefinite(const double *J, double tol)
     return !cholesky(shifted, L, 4);
 }
 
-PyObject *kernel_parameter_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+/* J_b = L_b pi (row-major 4 x 4), the body's absolute tolerance and tr(Q_b J_b). */
+static void body_terms(const double *pi, const double *Lb, const double *sphere_row, double high, double F,
+                       double *J, double *tol, double *sphere)
 {
-    if (nargs != 9) {
-        PyErr_SetString(PyExc_TypeError, "parameter_check(bodies, joints, tolerance, theta, maps, spheres, masses, "
-                                         "upper, found) takes 9 arguments");
-        return NULL;
+    for (int r = 0; r < 16; r++) {
+        double acc = 0.0;
+        for (int c = 0; c < BODY_PARAMETERS; c++)
+            acc += Lb[BODY_PARAMETERS * r + c] * pi[c];
+        J[r] = acc;
     }
-    long K = PyLong_AsLong(args[0]), nj = PyLong_AsLong(args[1]);
-    double F = PyFloat_AsDouble(args[2]);
+    *tol = F * fmax(fabs(J[15]), high);
+    double acc = 0.0;
+    for (int c = 0; c < BODY_PARAMETERS; c++)
+        acc += sphere_row[c] * pi[c];
+    *sphere = acc;
+}
+
+/* The eigenvalues `values` and eigenvectors (the columns of `vectors`, row-major 4 x 4) of the
+   symmetric J, by cyclic Jacobi rotations to the last bit. */
+static void eigen4(const double *J, double *values, double *vectors)
+{
+    double A[16];
+    memcpy(A, J, sizeof(A));
+    for (int i = 0; i < 16; i++)
+        vectors[i] = i % 5 == 0 ? 1.0 : 0.0;
+    for (int sweep = 0; sweep < 50; sweep++) {
+        double off = 0.0, scale = 0.0;
+        for (int i = 0; i < 4; i++)
+            for (int j = 0; j < 4; j++) {
+                if (i == j)
+                    scale += A[4 * i + j] * A[4 * i + j];
+                else
+                    off += A[4 * i + j] * A[4 * i + j];
+            }
+        if (off <= 1e-32 * scale || off == 0.0)
+            break;
+        for (int p = 0; p < 3; p++)
+            for (int q = p + 1; q < 4; q++) {
+                double apq = A[4 * p + q];
+                if (apq == 0.0)
+                    continue;
+                double theta = (A[4 * q + q] - A[4 * p + p]) / (2.0 * apq);
+                double t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double c = 1.0 / sqrt(t * t + 1.0), sn = t * c;
+                for (int k = 0; k < 4; k++) {  /* A <- A R (columns p, q) */
+                    double akp = A[4 * k + p], akq = A[4 * k + q];
+                    A[4 * k + p] = c * akp - sn * akq;
+                    A[4 * k + q] = sn * akp + c * akq;
+                }
+                for (int k = 0; k < 4; k++) {  /* A <- R^T A (rows p, q) */
+                    double apk = A[4 * p + k], aqk = A[4 * q + k];
+                    A[4 * p + k] = c * apk - sn * aqk;
+                    A[4 * q + k] = sn * apk + c * aqk;
+                }
+                for (int k = 0; k < 4; k++) {  /* V <- V R */
+                    double vkp = vectors[4 * k + p], vkq = vectors[4 * k + q];
+                    vectors[4 * k + p] = c * vkp - sn * vkq;
+                    vectors[4 * k + q] = sn * vkp + c * vkq;
+                }
+            }
+    }
+    for (int i = 0; i < 4; i++)
+        values[i] = A[5 * i];
+}
+
+/* Appends the cut c . theta >= d of width `width` at theta's index `start` to `cuts`. */
+static void add_cut(double *cuts, long *count, long start, int width, double d, const double *c)
+{
+    double *row = cuts + CUT_WIDTH * (*count)++;
+    row[0] = (double)start;
+    row[1] = (double)width;
+    row[2] = d;
+    for (int i = 0; i < BODY_PARAMETERS; i++)
+        row[3 + i] = i < width ? c[i] : 0.0;
+}
+
+/* The PSD cut v^T J(pi) v >= 0 of body k: coefficients L_b^T vec(v v^T). */
+static void psd_cut(double *cuts, long *count, long k, const double *Lb, const double *v)
+{
+    double c[BODY_PARAMETERS] = {0};
+    for (int a = 0; a < 4; a++)
+        for (int b = 0; b < 4; b++) {
+            const double w = v[a] * v[b];
+            for (int j = 0; j < BODY_PARAMETERS; j++)
+                c[j] += Lb[BODY_PARAMETERS * (4 * a + b) + j] * w;
+        }
+    add_cut(cuts, count, BODY_PARAMETERS * k, BODY_PARAMETERS, 0.0, c);
+}
+
+/* The sizes K (bodies), joint terms and the relative tolerance of a call with `expected`
+   arguments (`usage` names them); 0, or -1 with an exception set. */
+static int parameter_sizes(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected, const char *usage, long *K,
+                           long *nj, double *F)
+{
+    if (nargs != expected) {
+        PyErr_Format(PyExc_TypeError, "%s takes %zd arguments", usage, expected);
+        return -1;
+    }
+    *K = PyLong_AsLong(args[0]);
+    *nj = PyLong_AsLong(args[1]);
+    *F = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred())
+        return -1;
+    if (*K < 0 || *nj < 0) {
+        PyErr_Format(PyExc_ValueError, "%s: negative sizes", usage);
+        return -1;
+    }
+    return 0;
+}
+
+/* theta, maps, spheres, masses, upper and the writable output (`last` doubles, named `last_name`)
+   from `arrays`; 0, or -1 with an exception set (the caller releases every buffer). */
+static int parameter_buffers(PyObject *const *arrays, long K, long nj, Py_ssize_t last, const char *last_name,
+                             Buffer b[6])
+{
+    const Py_ssize_t counts[6] = {BODY_PARAMETERS * K + nj, 16 * BODY_PARAMETERS * K, BODY_PARAMETERS * K, 2 * K, nj,
+                                  last};
+    const char *names[6] = {"theta", "maps", "spheres", "masses", "upper", last_name};
+    for (int i = 0; i < 6; i++)
+        if (acquire(arrays[i], counts[i], 'C', i == 5, &b[i], names[i]) < 0)
+            return -1;
+    return 0;
+}
+
+PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    long K, nj;
+    double F;
+    if (parameter_sizes(args, nargs, 10, "parameter_cuts(bodies, joints, tolerance, near_null, theta, maps, spheres, "
+                                         "masses, upper, cuts)", &K, &nj, &F) < 0)
+        return NULL;
+    const double near = PyFloat_AsDouble(args[3]);
     if (PyErr_Occurred())
         return NULL;
-    if (K < 0 || nj < 0) {
-        PyErr_SetString(PyExc_ValueError, "parameter_check: negative sizes");
-        return NULL;
-    }
     Buffer b[6] = {0};
-    const Py_ssize_t counts[6] = {BODY_PARAMETERS * K + nj, 16 * BODY_PARAMETERS * K, BODY_PARAMETERS * K, 2 * K, nj,
-                                  5 * K + 2 * nj};
-    const char *names[6] = {"theta", "maps", "spheres", "masses", "upper", "found"};
     PyObject *result = NULL;
+    if (parameter_buffers(args + 4, K, nj, CUT_WIDTH * (CUTS_PER_BODY * K + nj), "cuts", b) < 0)
+        goto done;
+    const double *theta = PTR(b[0]), *maps = PTR(b[1]), *spheres = PTR(b[2]), *masses = PTR(b[3]), *upper = PTR(b[4]);
+    double *cuts = PTR(b[5]);
+    long count = 0;
+    const double unit[BODY_PARAMETERS] = {1.0}, minus[BODY_PARAMETERS] = {-1.0};
+    for (long k = 0; k < K; k++) {
+        const double *pi = theta + BODY_PARAMETERS * k, *Lb = maps + 16 * BODY_PARAMETERS * k;
+        const double low = masses[2 * k], high = masses[2 * k + 1];
+        double J[16], tol, sphere;
+        body_terms(pi, Lb, spheres + BODY_PARAMETERS * k, high, F, J, &tol, &sphere);
+        if (indefinite(J, tol)) {
+            /* every negative or nearly null direction, and their pairs' sums and differences (a rod's
+               null plane: the pairs cut its off-diagonal) */
+            double values[4], V[16], near_vectors[4][4];
+            eigen4(J, values, V);
+            double largest = fmax(fmax(values[0], values[1]), fmax(values[2], values[3]));
+            int r = 0;
+            for (int i = 0; i < 4; i++)
+                if (values[i] < near * fmax(largest, tol)) {
+                    for (int a = 0; a < 4; a++)
+                        near_vectors[r][a] = V[4 * a + i];
+                    r++;
+                }
+            for (int i = 0; i < r; i++)
+                psd_cut(cuts, &count, k, Lb, near_vectors[i]);
+            for (int i = 0; i < r; i++)
+                for (int j = i + 1; j < r; j++) {
+                    double sum[4], difference[4];
+                    for (int a = 0; a < 4; a++) {
+                        sum[a] = (near_vectors[i][a] + near_vectors[j][a]) / sqrt(2.0);
+                        difference[a] = (near_vectors[i][a] - near_vectors[j][a]) / sqrt(2.0);
+                    }
+                    psd_cut(cuts, &count, k, Lb, sum);
+                    psd_cut(cuts, &count, k, Lb, difference);
+                }
+        }
+        if (sphere < -tol)
+            add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, 0.0, spheres + BODY_PARAMETERS * k);
+        if (pi[0] < low * (1 - F))
+            add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, low, unit);
+        if (pi[0] > high * (1 + F))
+            add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, -high, minus);
+    }
+    const double *joints = theta + BODY_PARAMETERS * K;
+    for (long i = 0; i < nj; i++) {
+        if (joints[i] < -F * fmax(upper[i], 1e-300))
+            add_cut(cuts, &count, BODY_PARAMETERS * K + i, 1, 0.0, unit);
+        else if (joints[i] > upper[i] * (1 + F))
+            add_cut(cuts, &count, BODY_PARAMETERS * K + i, 1, -upper[i], minus);
+    }
+    result = PyLong_FromLong(count);
+done:
     for (int i = 0; i < 6; i++)
-        if (acquire(args[3 + i], counts[i], 'C', i == 5, &b[i], names[i]) < 0)
-            goto done;
+        release(&b[i]);
+    return result;
+}
+
+PyObject *kernel_parameter_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    long K, nj;
+    double F;
+    if (parameter_sizes(args, nargs, 9, "parameter_check(bodies, joints, tolerance, theta, maps, spheres, masses, "
+                                        "upper, found)", &K, &nj, &F) < 0)
+        return NULL;
+    Buffer b[6] = {0};
+    PyObject *result = NULL;
+    if (parameter_buffers(args + 3, K, nj, 5 * K + 2 * nj, "found", b) < 0)
+        goto done;
     const double *theta = PTR(b[0]), *maps = PTR(b[1]), *spheres = PTR(b[2]), *masses = PTR(b[3]), *upper = PTR(b[4]);
     double *found = PTR(b[5]);
     long violated = 0;
     for (long k = 0; k < K; k++) {
         const double *pi = theta + BODY_PARAMETERS * k, *Lb = maps + 16 * BODY_PARAMETERS * k;
-        double J[16];
-        for (int r = 0; r < 16; r++) {
-            double acc = 0.0;
-            for (int c = 0; c < BODY_PARAMETERS; c++)
-                acc += Lb[BODY_PARAMETERS * r + c] * pi[c];
-            J[r] = acc;
-        }
-        double low = masses[2 * k], high = masses[2 * k + 1];
-        double tol = F * fmax(fabs(J[15]), high), sphere = 0.0;
-        for (int c = 0; c < BODY_PARAMETERS; c++)
-            sphere += spheres[BODY_PARAMETERS * k + c] * pi[c];
+        const double low = masses[2 * k], high = masses[2 * k + 1];
+        double J[16], tol, sphere;
+        body_terms(pi, Lb, spheres + BODY_PARAMETERS * k, high, F, J, &tol, &sphere);
         double *row = found + 5 * k;
         row[0] = indefinite(J, tol);
         row[1] = sphere < -tol;
@@ -135,6 +311,122 @@ PyObject *kernel_least_squares_step(PyObject *module, PyObject *const *args, Py_
     result = Py_None;
 done:
     PyMem_Free(PA);
+    for (int i = 0; i < 3; i++)
+        release(&b[i]);
+    return result;
+}
+
+/* Solves G_S z_S = h_S on the index set S (`count` indices in `set`) by Cholesky; z is zero
+   elsewhere. Returns 0 when G_S is not positive definite. */
+static int solve_on(const double *G, const double *h, const int *set, int count, int k, double *z, double *sub,
+                    double *L, double *rhs)
+{
+    for (int a = 0; a < count; a++) {
+        for (int b = 0; b < count; b++)
+            sub[a * count + b] = G[set[a] * k + set[b]];
+        rhs[a] = h[set[a]];
+    }
+    if (!cholesky(sub, L, count))
+        return 0;
+    cholesky_solve(L, rhs, rhs + count, count);
+    for (int i = 0; i < k; i++)
+        z[i] = 0.0;
+    for (int a = 0; a < count; a++)
+        z[set[a]] = rhs[count + a];
+    return 1;
+}
+
+PyObject *kernel_nonnegative_qp(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "nonnegative_qp(G, h, lam) takes 3 arguments");
+        return NULL;
+    }
+    Py_ssize_t k = PyObject_Length(args[1]);
+    if (k < 0)
+        return NULL;
+    Buffer b[3] = {0};
+    double *work = NULL;
+    int *set = NULL;
+    const Py_ssize_t counts[3] = {k * k, k, k};
+    const char *names[3] = {"G", "h", "lam"};
+    PyObject *result = NULL;
+    for (int i = 0; i < 3; i++)
+        if (acquire(args[i], counts[i], 'C', i == 2, &b[i], names[i]) < 0)
+            goto done;
+    const double *G = PTR(b[0]), *h = PTR(b[1]);
+    double *lam = PTR(b[2]);
+    /* argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam (G positive definite): Lawson and Hanson's
+       active set on the quadratic form. Passive indices (free) in `set`; w = h - G lam the negative
+       gradient; each outer step frees the index of the largest w, each inner step moves towards the
+       passive solution until an index reaches zero and leaves the set. */
+    const size_t m = (size_t)(k > 0 ? k : 1);
+    work = PyMem_Malloc((3 * m + 2 * m * m) * sizeof(double));
+    set = PyMem_Calloc(2 * m, sizeof(int));
+    if (work == NULL || set == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *z = work, *rhs = work + m, *sub = work + 3 * m, *L = sub + m * m;  /* rhs: 2 m (right side, solution) */
+    int *in_set = set + m, count = 0, converged = 0;
+    double scale = 0.0;
+    for (Py_ssize_t i = 0; i < k; i++) {
+        lam[i] = 0.0;
+        scale = fmax(scale, fabs(h[i]));
+    }
+    const double tol = 1e-14 * fmax(scale, 1e-300);
+    for (int outer = 0; outer < 3 * (int)k + 1; outer++) {
+        int best = -1;
+        double largest = tol;
+        for (Py_ssize_t i = 0; i < k; i++) {
+            double acc = h[i];  /* the negative gradient w_i */
+            for (Py_ssize_t j = 0; j < k; j++)
+                acc -= G[i * k + j] * lam[j];
+            if (!in_set[i] && acc > largest) {
+                largest = acc;
+                best = (int)i;
+            }
+        }
+        if (best < 0) {
+            converged = 1;
+            break;
+        }
+        set[count++] = best;
+        in_set[best] = 1;
+        for (int inner = 0; inner < 3 * (int)k + 1; inner++) {
+            if (!solve_on(G, h, set, count, (int)k, z, sub, L, rhs))
+                goto finish;
+            double alpha = 1.0;
+            for (int a = 0; a < count; a++) {
+                const int i = set[a];
+                if (z[i] <= 0.0)
+                    alpha = fmin(alpha, lam[i] / (lam[i] - z[i]));
+            }
+            for (Py_ssize_t i = 0; i < k; i++)
+                lam[i] += alpha * (z[i] - lam[i]);
+            if (alpha >= 1.0)
+                break;
+            double biggest = 0.0;
+            for (int a = 0; a < count; a++)
+                biggest = fmax(biggest, lam[set[a]]);
+            int kept = 0;  /* the indices that reached zero (to rounding) leave the set */
+            for (int a = 0; a < count; a++) {
+                const int i = set[a];
+                if (lam[i] > 1e-14 * biggest) {
+                    set[kept++] = i;
+                } else {
+                    lam[i] = 0.0;
+                    in_set[i] = 0;
+                }
+            }
+            count = kept;
+        }
+    }
+finish:
+    result = PyBool_FromLong(converged);
+done:
+    PyMem_Free(work);
+    PyMem_Free(set);
     for (int i = 0; i < 3; i++)
         release(&b[i]);
     return result;

@@ -44,6 +44,8 @@
 #define MAX_MEMBERS 64   /* robots of one team */
 #define MAX_NEIGHBOURS 64
 #define MAX_STAGES 8     /* stages of an explicit Runge-Kutta tableau */
+#define CUT_WIDTH 13     /* a cut of the parameter set (estimates.c): start, width, d, ten coefficients */
+#define CUTS_PER_BODY 18 /* at most per body: four directions, twelve pair cuts, the sphere, a mass bound */
 #define DIVERGED 1e12    /* a state entry this large [rad, rad/s, J] means the integration diverged */
 #define CYCLE_MIN_STEP 1e-6 /* a cycle's line search stalls when its Newton step fraction falls below this */
 
@@ -287,6 +289,8 @@ extern PyTypeObject StepperType;
 
 /* ------------------------------------------------------------------ the adaptive law's estimates (estimates.c) */
 PyObject *kernel_parameter_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
+PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
+PyObject *kernel_nonnegative_qp(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 PyObject *kernel_least_squares_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 
 #pragma GCC visibility pop

@@ -8,6 +8,10 @@ static PyMethodDef module_methods[] = {
      "layout(dof, task_dim, frames) -> the output fields, buffer sizes and log names"},
     {"parameter_check", (PyCFunction)(void (*)(void))kernel_parameter_check, METH_FASTCALL,
      "parameter_check(bodies, joints, tolerance, theta, maps, spheres, masses, upper, found) -> violated constraints"},
+    {"parameter_cuts", (PyCFunction)(void (*)(void))kernel_parameter_cuts, METH_FASTCALL,
+     "parameter_cuts(bodies, joints, tolerance, near_null, theta, maps, spheres, masses, upper, cuts) -> cuts written"},
+    {"nonnegative_qp", (PyCFunction)(void (*)(void))kernel_nonnegative_qp, METH_FASTCALL,
+     "nonnegative_qp(G, h, lam) -> converged: argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam, into lam"},
     {"least_squares_step", (PyCFunction)(void (*)(void))kernel_least_squares_step, METH_FASTCALL,
      "least_squares_step(gain, theta, row, target, noise): the recursive least-squares step, in place"},
     {NULL, NULL, 0, NULL},
@@ -39,6 +43,8 @@ static const struct {
     {"MAX_MEMBERS", MAX_MEMBERS},
     {"MAX_NEIGHBOURS", MAX_NEIGHBOURS},
     {"MAX_STAGES", MAX_STAGES},
+    {"CUT_WIDTH", CUT_WIDTH},
+    {"CUTS_PER_BODY", CUTS_PER_BODY},
 };
 
 static const struct {

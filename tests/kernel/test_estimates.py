@@ -1,6 +1,7 @@
 """The kernel's arithmetic on the adaptive law's estimates (`kernel/estimates.c`) against numpy:
-the parameter set's membership test against the pseudo-inertias' eigenvalues, the recursive
-least-squares step against its formula."""
+the parameter set's membership test against the pseudo-inertias' eigenvalues, its cuts against
+cuts formed from numpy's eigenvectors, the multipliers' active set against scipy's NNLS and its
+optimality conditions, the recursive least-squares step against its formula."""
 
 from __future__ import annotations
 
@@ -9,12 +10,13 @@ import warnings
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.optimize import nnls
 
 from robot_containment import Controller
 from robot_containment.control.adaptation import Adaptation
-from robot_containment.control.adaptation.parameters import FEASIBILITY
-from robot_containment.kernel.binding import least_squares_step
-from robot_containment.model.regressor import pseudo_inertia
+from robot_containment.control.adaptation.parameters import FEASIBILITY, NEAR_NULL
+from robot_containment.kernel.binding import least_squares_step, nonnegative_qp
+from robot_containment.model.regressor import pseudo_inertia, pseudo_inertia_map
 from robot_containment.model.robot import paper_robot
 
 
@@ -51,6 +53,89 @@ def test_the_kernel_tests_membership_as_the_sets_definition(seed, spread):
     rng = np.random.default_rng(seed)
     theta = NOMINAL + spread * rng.normal(size=NOMINAL.size) * (np.abs(NOMINAL) + 1e-3)
     assert SPACE.contains(theta) == _inside(theta)
+
+
+def _numpy_cuts(theta):
+    """The cuts of `ParameterBounds.cuts` formed here with numpy's eigenvectors, per body: the PSD
+    cuts' coefficient rows (sorted), then the linear ones as (start, d, coefficients)."""
+    psd, linear = {}, []
+    for k, body in enumerate(SPACE.bodies):
+        pi = theta[10 * k : 10 * k + 10]
+        J = pseudo_inertia(pi, body.length)
+        tolerance = FEASIBILITY * max(abs(J[3, 3]), body.mass[1])
+        values, vectors = np.linalg.eigh(J)
+        if values[0] < -tolerance:
+            near = vectors[:, values < NEAR_NULL * max(values[-1], tolerance)]
+            directions = list(near.T) + [(near[:, i] + sign * near[:, j]) / np.sqrt(2) for i in range(near.shape[1])
+                                         for j in range(i + 1, near.shape[1]) for sign in (1.0, -1.0)]
+            L = pseudo_inertia_map(body.length)
+            psd[k] = [L.T @ np.outer(v, v).ravel() for v in directions]
+        if float(np.sum(body.sphere * J)) < -tolerance:
+            linear.append((10 * k, 0.0))
+        if pi[0] < body.mass[0] * (1 - FEASIBILITY):
+            linear.append((10 * k, body.mass[0]))
+        if pi[0] > body.mass[1] * (1 + FEASIBILITY):
+            linear.append((10 * k, -body.mass[1]))
+    return psd, linear
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), spread=st.floats(0.01, 1.0))
+def test_the_kernels_cuts_are_those_of_numpys_eigenvectors_and_hold_on_the_set(seed, spread):
+    """Every violated constraint gives its cuts (the PSD ones at the eigenvectors of the negative and
+    nearly null eigenvalues and their pairs, which need distinct eigenvalues to be unique: random
+    points have them), and every cut holds at points of Theta (the URDF's and the interior one)."""
+    rng = np.random.default_rng(seed)
+    theta = NOMINAL + spread * rng.normal(size=NOMINAL.size) * (np.abs(NOMINAL) + 1e-3)
+    cuts = SPACE._bounds.cuts(np.ascontiguousarray(theta), NEAR_NULL)
+    assert (len(cuts) == 0) == SPACE.contains(theta)
+    psd, linear = _numpy_cuts(theta)
+    body_psd: dict[int, list] = {}
+    found_linear = []
+    for start, width, d, *c in cuts:
+        start, width = int(start), int(width)
+        if start >= SPACE.body_size:  # a joint term's bound
+            assert width == 1 and c[0] in (1.0, -1.0)
+            continue
+        row = np.zeros(SPACE.size)
+        row[start : start + width] = c[:width]
+        for point in (NOMINAL, SPACE.interior(NOMINAL)):
+            assert row @ point >= d - 1e-9 * max(1.0, abs(d)), (row @ point, d)
+        is_psd = d == 0.0 and not np.allclose(c, SPACE._sphere_rows[start // 10])
+        if is_psd:
+            body_psd.setdefault(start // 10, []).append(np.array(c))
+        else:
+            found_linear.append((start, d))
+    assert sorted(found_linear) == sorted(linear)
+    assert sorted(body_psd) == sorted(psd)
+    for k, rows in psd.items():  # the same rows, in any order (eigenvectors' signs and order are free)
+        assert len(body_psd[k]) == len(rows)
+        for row in rows:
+            assert min(np.linalg.norm(row - other) for other in body_psd[k]) <= 1e-7 * np.linalg.norm(row)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), size=st.integers(2, 40), decades=st.floats(0.0, 8.0))
+def test_the_multipliers_active_set_solves_the_nonnegative_quadratic_program(seed, size, decades):
+    """Oracle: scipy's NNLS on the same problem, and the optimality conditions lam >= 0, w = h - G
+    lam <= 0 where lam = 0 and w = 0 where lam > 0 (to rounding)."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(size + 3, size)) * 10.0 ** rng.uniform(-decades / 2, decades / 2, size=size)
+    G = A.T @ A + 1e-12 * np.trace(A.T @ A) * np.eye(size)
+    h = rng.normal(size=size) * np.sqrt(np.diag(G))
+    lam = nonnegative_qp(G, h)
+    R = np.linalg.cholesky(G).T
+    reference, _ = nnls(R, np.linalg.solve(R.T, h), maxiter=100 * size)
+
+    def objective(x):
+        return 0.5 * x @ G @ x - h @ x
+
+    assert np.all(lam >= 0.0)
+    assert objective(lam) <= objective(reference) + 1e-9 * abs(objective(reference))
+    w = (h - G @ lam) / np.sqrt(np.diag(G))  # the gradient per multiplier, scaled
+    scale = np.abs(h / np.sqrt(np.diag(G))).max()
+    assert np.all(w[lam == 0.0] <= 1e-9 * scale)
+    assert np.all(np.abs(w[lam > 0.0]) <= 1e-9 * scale)
 
 
 def test_the_interior_point_and_the_urdf_are_in_the_set_and_a_negative_mass_is_not():

@@ -33,14 +33,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import nnls
 
-from ...kernel.binding import ParameterBounds
+from ...kernel.binding import ParameterBounds, nonnegative_qp
 from ...model.regressor import BODY_PARAMETERS, pseudo_inertia_map
 
 FEASIBILITY = 1e-10  # relative tolerance of the set's constraints
 PROJECTION_ROUNDS = 30  # cutting-plane rounds at the most before the fallback (each ends about 4x nearer Theta)
-NNLS_ITERATIONS = 30  # per cut, the most iterations of the multipliers' least squares
 ACTIVE = 1e-9  # a cut whose multiplier is below this fraction of the largest is dropped
 PULL_ANCHOR = 0.01  # the fallback pulls towards the previous estimate moved this fraction towards `interior`
 PULL_STEPS = 40  # bisection steps of the fallback (the segment to the previous estimate, to 1e-12 of its length)
@@ -104,14 +102,16 @@ def body_bounds(model: pin.Model, joint: int, mass_range: tuple[float, float], p
 def _multipliers(G: np.ndarray, h: np.ndarray) -> np.ndarray:
     """argmin over lambda >= 0 of 1/2 lambda^T G lambda - h^T lambda (G = C P C^T, positive
     semidefinite): the multipliers of the P^-1-metric projection onto {x : C x >= d}, h = d - C y.
-    As the non-negative least squares |R lambda - R^-T h| with G = R^T R (a tiny ridge keeps R
-    regular when two cuts are parallel)."""
+    By the kernel's active set (`kernel.binding.nonnegative_qp`; a tiny ridge keeps G regular when
+    two cuts are parallel).
+
+    Raises:
+        RuntimeError: The active set did not converge.
+    """
     if h.size == 1:  # one cut: its multiplier in closed form
         return np.array([max(float(h[0]) / max(float(G[0, 0]), 1e-300), 0.0)])
     ridge = 1e-14 * max(float(np.trace(G)), 1e-300)
-    R = np.linalg.cholesky(G + ridge * np.eye(h.size)).T
-    lam, _ = nnls(R, np.linalg.solve(R.T, h), maxiter=NNLS_ITERATIONS * h.size)
-    return np.asarray(lam, dtype=float)
+    return nonnegative_qp(G + ridge * np.eye(h.size), h)
 
 
 class ParameterSet:
@@ -136,47 +136,15 @@ class ParameterSet:
         self._bounds = ParameterBounds(self._maps, self._sphere_rows, self._mass, self.joint_upper, FEASIBILITY)
 
     # ------------------------------------------------------------------ membership
-    def _violations(self, theta: np.ndarray) -> list[tuple[np.ndarray, float]]:
-        """The violated constraints as (c, d) with c^T theta >= d the halfspace (none: theta is in
-        Theta). The kernel tests every constraint (`kernel/estimates.c`); the halfspaces are formed
-        only for what it finds violated."""
-        if not self._bounds.violated(theta):
-            return []
-        found = []
-
-        def halfspace(block: slice, c: np.ndarray, d: float) -> None:
-            full = np.zeros(self.size)
-            full[block] = c
-            found.append((full, d))
-
-        unit = np.zeros(BODY_PARAMETERS)
-        unit[0] = 1.0
-        for k, (negative, sphere, light, heavy, tolerance) in enumerate(self._bounds.bodies):
-            block = slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))
-            if negative:
-                values, vectors = np.linalg.eigh((self._maps[k] @ theta[block]).reshape(4, 4))
-                near = vectors[:, values < NEAR_NULL * max(float(values[-1]), tolerance)]  # the negative and
-                # nearly null directions: a rod's J has two null ones, and a cut per eigenvector leaves their
-                # plane's off-diagonal free; the pairs' sums and differences cut it too
-                directions = list(near.T)
-                for i in range(near.shape[1]):
-                    for j in range(i + 1, near.shape[1]):
-                        directions += [(near[:, i] + near[:, j]) / np.sqrt(2), (near[:, i] - near[:, j]) / np.sqrt(2)]
-                for v in directions:
-                    halfspace(block, self._maps[k].T @ np.outer(v, v).ravel(), 0.0)
-            if sphere:
-                halfspace(block, self._sphere_rows[k], 0.0)
-            if light:
-                halfspace(block, unit, self._mass[k, 0])
-            if heavy:
-                halfspace(block, -unit, -self._mass[k, 1])
-        for i, (below, above) in enumerate(self._bounds.joints):
-            index = slice(self.body_size + i, self.body_size + i + 1)
-            if below:
-                halfspace(index, np.ones(1), 0.0)
-            if above:
-                halfspace(index, -np.ones(1), -self.joint_upper[i])
-        return found
+    def _violations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The violated constraints as (C, d) with C theta >= d their halfspaces, one row each (no
+        rows: theta is in Theta), formed by the kernel (`ParameterBounds.cuts`, `kernel/estimates.c`)."""
+        cuts = self._bounds.cuts(theta, NEAR_NULL)
+        rows = np.zeros((len(cuts), self.size))
+        used = np.arange(BODY_PARAMETERS) < cuts[:, 1:2]
+        which, offset = np.nonzero(used)
+        rows[which, cuts[which, 0].astype(int) + offset] = cuts[:, 3:][used]
+        return rows, cuts[:, 2].copy()
 
     def contains(self, theta: np.ndarray) -> bool:
         """Whether theta is in Theta (to the relative tolerance FEASIBILITY)."""
@@ -202,28 +170,23 @@ class ParameterSet:
         """
         y = np.array(theta, dtype=float)
         x = y
-        rows: list[np.ndarray] = []
-        bounds: list[float] = []
+        C, bounds = np.zeros((0, self.size)), np.zeros(0)
         for _ in range(PROJECTION_ROUNDS):
-            violations = self._violations(x)
-            if not violations:
+            rows, d = self._violations(x)
+            if not len(d):
                 return x, False
-            for c, d in violations:
-                rows.append(c)
-                bounds.append(d)
-            if len(rows) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
+            C, bounds = np.vstack([C, rows]), np.concatenate([bounds, d])
+            if len(bounds) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
                 break
-            C = np.array(rows)
             PC = gain @ C.T
             try:
-                lam = _multipliers(C @ PC, np.array(bounds) - C @ y)
-            except RuntimeError:  # NNLS did not converge (nearly parallel cuts): the pull takes over
+                lam = _multipliers(C @ PC, bounds - C @ y)
+            except RuntimeError:  # the active set did not converge (nearly parallel cuts): the pull takes over
                 break
             x = y + PC @ lam
             active = lam > ACTIVE * lam.max(initial=0.0)  # the cuts that shape x; the others are dropped
             # (each cut alone contains Theta)
-            rows = [row for row, keep in zip(rows, active) if keep]
-            bounds = [bound for bound, keep in zip(bounds, active) if keep]
+            C, bounds = C[active], bounds[active]
         if not self._bounds.violated(x):
             return x, False
         centre = self.interior(y)
