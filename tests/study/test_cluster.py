@@ -193,20 +193,24 @@ def test_a_default_local_study_listens_on_loopback_only_and_stops_cleanly(tmp_pa
             return [(pid, address, port) for pid in [proc.pid, *(p.pid for p in descendants(proc.pid))]
                     for address, port in listening_addresses(pid)]
 
-        def all_workers_listening() -> bool:
-            workers = {w.pid for w in worker_processes(proc.pid)}
-            return len(workers) == (os.cpu_count() or 1) and workers <= {pid for pid, _, _ in listening()}
+        snapshot: dict[str, list[tuple[int, str, int]]] = {}
 
-        # every worker opens its listening socket a little after it starts (later on a loaded machine)
-        wait_for(all_workers_listening, what="every worker listening")
+        def all_listening() -> bool:
+            """The workers and the sockets read together (a worker read apart from the sockets may
+            have been replaced in between): the command and every worker listen."""
+            workers = {w.pid for w in worker_processes(proc.pid)}
+            snapshot["sockets"] = sockets = listening()
+            listeners = {pid for pid, _, _ in sockets}
+            return len(workers) == (os.cpu_count() or 1) and proc.pid in listeners and workers <= listeners
+
+        # every worker opens its listening socket a little after it starts (later on a loaded machine);
+        # scheduler + dashboard in the command, and every worker process listens too
+        wait_for(all_listening, what="the command and every worker listening")
         assert proc.poll() is None, "the study finished before its sockets were read; make the points longer"
         pids = [proc.pid, *(p.pid for p in descendants(proc.pid))]
-        sockets = listening()
+        sockets = snapshot["sockets"]
         dashboard_port = int((tmp_path / "stderr.txt").read_text().split("dask dashboard: http://127.0.0.1:")[1].split("/")[0])
         assert dashboard_port in {port for _, _, port in sockets}
-        # scheduler + dashboard in the command, and every worker process listens too
-        listeners = {pid for pid, _, _ in sockets}
-        assert proc.pid in listeners and all(w.pid in listeners for w in worker_processes(proc.pid)), sockets
         assert all(is_loopback(address) for _, address, _ in sockets), sockets
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(60) == 130
