@@ -435,11 +435,6 @@ class ParameterBounds:
         masses: (K, 2) the mass bounds (low, high) [kg].
         upper: The joint terms' upper bounds (their lower bounds are 0).
         tolerance: The constraints' relative tolerance.
-
-    Attributes:
-        bodies: (K, 5) after `violated`: per body 1.0 where J_b >= 0, the sphere, the lower and the
-            upper mass bound are violated (else 0.0), and the body's absolute tolerance.
-        joints: (joints, 2) after `violated`: 1.0 where a joint term's lower or upper bound is violated.
     """
 
     def __init__(self, maps: np.ndarray, spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray,
@@ -447,9 +442,8 @@ class ParameterBounds:
         self._maps, self._spheres, self._masses, self._upper = (np.ascontiguousarray(a, dtype=float)
                                                                  for a in (maps, spheres, masses, upper))
         self._tolerance = float(tolerance)
-        self._found = np.zeros(5 * len(masses) + 2 * len(upper))
-        self.bodies = self._found[: 5 * len(masses)].reshape(len(masses), 5)
-        self.joints = self._found[5 * len(masses):].reshape(len(upper), 2)
+        self._found = np.zeros(5 * len(masses) + 2 * len(upper))  # what `violated` finds (estimates.c); the
+        # halfspaces come from `cuts`
         self._cuts = np.zeros((CUTS_PER_BODY * len(masses) + len(upper), CUT_WIDTH))
 
     def violated(self, theta: np.ndarray) -> int:

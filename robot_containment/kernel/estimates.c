@@ -24,9 +24,11 @@ static int indefinite(const double *J, double tol)
     return !cholesky(shifted, L, 4);
 }
 
-/* J_b = L_b pi (row-major 4 x 4), the body's absolute tolerance and tr(Q_b J_b). */
-static void body_terms(const double *pi, const double *Lb, const double *sphere_row, double high, double F,
-                       double *J, double *tol, double *sphere)
+/* Which of body k's constraints pi violates, into `flags`: J_b >= 0 (to -tol), the sphere, the
+   lower and the upper mass bound (mass: m_lo, m_hi); J_b = L_b pi (row-major 4 x 4) and the body's
+   absolute tolerance tol = F max(|m|, m_hi) alongside. The one statement of the membership rule. */
+static void body_violations(const double *pi, const double *Lb, const double *sphere_row, const double *mass,
+                            double F, double *J, double *tol, int flags[4])
 {
     for (int r = 0; r < 16; r++) {
         double acc = 0.0;
@@ -34,11 +36,21 @@ static void body_terms(const double *pi, const double *Lb, const double *sphere_
             acc += Lb[BODY_PARAMETERS * r + c] * pi[c];
         J[r] = acc;
     }
-    *tol = F * fmax(fabs(J[15]), high);
-    double acc = 0.0;
+    *tol = F * fmax(fabs(J[15]), mass[1]);
+    double sphere = 0.0;
     for (int c = 0; c < BODY_PARAMETERS; c++)
-        acc += sphere_row[c] * pi[c];
-    *sphere = acc;
+        sphere += sphere_row[c] * pi[c];
+    flags[0] = indefinite(J, *tol);
+    flags[1] = sphere < -*tol;
+    flags[2] = pi[0] < mass[0] * (1 - F);
+    flags[3] = pi[0] > mass[1] * (1 + F);
+}
+
+/* Whether a joint term below its lower bound 0 (flags[0]) or above `upper` (flags[1]). */
+static void joint_violations(double value, double upper, double F, int flags[2])
+{
+    flags[0] = value < -F * fmax(upper, 1e-300);
+    flags[1] = value > upper * (1 + F);
 }
 
 /* The eigenvalues `values` and eigenvectors (the columns of `vectors`, row-major 4 x 4) of the
@@ -58,7 +70,7 @@ static void eigen4(const double *J, double *values, double *vectors)
                 else
                     off += A[4 * i + j] * A[4 * i + j];
             }
-        if (off <= 1e-32 * scale || off == 0.0)
+        if (off <= 1e-32 * scale)
             break;
         for (int p = 0; p < 3; p++)
             for (int q = p + 1; q < 4; q++) {
@@ -168,10 +180,10 @@ PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssiz
     const double unit[BODY_PARAMETERS] = {1.0}, minus[BODY_PARAMETERS] = {-1.0};
     for (long k = 0; k < K; k++) {
         const double *pi = theta + BODY_PARAMETERS * k, *Lb = maps + 16 * BODY_PARAMETERS * k;
-        const double low = masses[2 * k], high = masses[2 * k + 1];
-        double J[16], tol, sphere;
-        body_terms(pi, Lb, spheres + BODY_PARAMETERS * k, high, F, J, &tol, &sphere);
-        if (indefinite(J, tol)) {
+        double J[16], tol;
+        int flags[4];
+        body_violations(pi, Lb, spheres + BODY_PARAMETERS * k, masses + 2 * k, F, J, &tol, flags);
+        if (flags[0]) {
             /* every negative or nearly null direction, and their pairs' sums and differences (a rod's
                null plane: the pairs cut its off-diagonal) */
             double values[4], V[16], near_vectors[4][4];
@@ -197,18 +209,20 @@ PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssiz
                     psd_cut(cuts, &count, k, Lb, difference);
                 }
         }
-        if (sphere < -tol)
+        if (flags[1])
             add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, 0.0, spheres + BODY_PARAMETERS * k);
-        if (pi[0] < low * (1 - F))
-            add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, low, unit);
-        if (pi[0] > high * (1 + F))
-            add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, -high, minus);
+        if (flags[2])
+            add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, masses[2 * k], unit);
+        if (flags[3])
+            add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, -masses[2 * k + 1], minus);
     }
     const double *joints = theta + BODY_PARAMETERS * K;
     for (long i = 0; i < nj; i++) {
-        if (joints[i] < -F * fmax(upper[i], 1e-300))
+        int flags[2];
+        joint_violations(joints[i], upper[i], F, flags);
+        if (flags[0])
             add_cut(cuts, &count, BODY_PARAMETERS * K + i, 1, 0.0, unit);
-        else if (joints[i] > upper[i] * (1 + F))
+        else if (flags[1])
             add_cut(cuts, &count, BODY_PARAMETERS * K + i, 1, -upper[i], minus);
     }
     result = PyLong_FromLong(count);
@@ -234,23 +248,23 @@ PyObject *kernel_parameter_check(PyObject *module, PyObject *const *args, Py_ssi
     long violated = 0;
     for (long k = 0; k < K; k++) {
         const double *pi = theta + BODY_PARAMETERS * k, *Lb = maps + 16 * BODY_PARAMETERS * k;
-        const double low = masses[2 * k], high = masses[2 * k + 1];
-        double J[16], tol, sphere;
-        body_terms(pi, Lb, spheres + BODY_PARAMETERS * k, high, F, J, &tol, &sphere);
-        double *row = found + 5 * k;
-        row[0] = indefinite(J, tol);
-        row[1] = sphere < -tol;
-        row[2] = pi[0] < low * (1 - F);
-        row[3] = pi[0] > high * (1 + F);
+        double J[16], tol, *row = found + 5 * k;
+        int flags[4];
+        body_violations(pi, Lb, spheres + BODY_PARAMETERS * k, masses + 2 * k, F, J, &tol, flags);
+        for (int c = 0; c < 4; c++) {
+            row[c] = flags[c];
+            violated += flags[c];
+        }
         row[4] = tol;
-        violated += (long)(row[0] + row[1] + row[2] + row[3]);
     }
     const double *joints = theta + BODY_PARAMETERS * K;
     for (long i = 0; i < nj; i++) {
         double *row = found + 5 * K + 2 * i;
-        row[0] = joints[i] < -F * fmax(upper[i], 1e-300);
-        row[1] = joints[i] > upper[i] * (1 + F);
-        violated += (long)(row[0] + row[1]);
+        int flags[2];
+        joint_violations(joints[i], upper[i], F, flags);
+        row[0] = flags[0];
+        row[1] = flags[1];
+        violated += flags[0] + flags[1];
     }
     result = PyLong_FromLong(violated);
 done:
