@@ -61,13 +61,14 @@ class AdaptiveRun:
     case: ArmCase
     log: RobotLog
     t: np.ndarray
-    rms: float  # [m] RMS of |e| over the last LATE seconds
+    rms: float  # [m] RMS of |e| over the last `late` seconds
 
 
 def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, duration: float = DURATION,
-                 control_delay: int = 0) -> AdaptiveRun:
+                 control_delay: int = 0, late: float = LATE) -> AdaptiveRun:
     """The circle of `test_any_arm` on `real_arm`, with or without adaptation, the torque applied
-    `control_delay` periods after the state it was computed from."""
+    `control_delay` periods after the state it was computed from; the RMS error over the last
+    `late` seconds."""
     q0 = np.array(case.q0)
     options = {} if case.torque_limit is None else {"torque_limit": list(case.torque_limit)}
     with warnings.catch_warnings():
@@ -78,8 +79,8 @@ def run_real_arm(case: ArmCase, robot: Robot, adaptation: Adaptation | None, dur
         result = simulate(team, duration, STEP, control_period=STEP, control_delay=control_delay,
                           plants={case.name: real_arm(robot, seed)})
     log, t = result.robots[0], result.t
-    late = t >= t[-1] - LATE
-    rms = float(np.sqrt(np.mean(np.sum(log.e[late] ** 2, axis=1))))
+    window = t >= t[-1] - late
+    rms = float(np.sqrt(np.mean(np.sum(log.e[window] ** 2, axis=1))))
     return AdaptiveRun(case, log, t, rms)
 
 
@@ -107,13 +108,9 @@ def test_the_default_adaptation_gain_leaves_a_margin_for_the_loops_delay():
     diverge)."""
     case = ARMS["ur5"]
     robot = case.load(load_geometry=False)
-    def late_rms(adaptation: Adaptation) -> tuple[float, AdaptiveRun]:
-        run = run_real_arm(case, robot, adaptation, duration=10.0, control_delay=3)
-        late = run.t >= 5.0
-        return float(np.sqrt(np.mean(np.sum(run.log.e[late] ** 2, axis=1)))), run
-
-    rms, run = late_rms(Adaptation(identification=False))
-    assert rms < TOLERANCE, rms
+    run = run_real_arm(case, robot, Adaptation(identification=False), duration=10.0, control_delay=3, late=5.0)
+    assert run.rms < TOLERANCE, run.rms
     assert np.all(np.abs(run.log.tau_applied) <= run.log.torque_limit * (1 + 1e-12))
-    faster, _ = late_rms(Adaptation(identification=False, gamma=4.0))
-    assert faster > 10 * TOLERANCE, faster
+    faster = run_real_arm(case, robot, Adaptation(identification=False, gamma=4.0), duration=10.0, control_delay=3,
+                          late=5.0)
+    assert faster.rms > 10 * TOLERANCE, faster.rms
