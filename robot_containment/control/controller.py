@@ -297,6 +297,7 @@ class Controller:
             if self.adaptive is None:
                 self.adaptive = AdaptiveLaw(self.adaptation, robot, self.sigma, self.torque_limit, q, self.control_period)
             self.adaptive.restart()
+            self.adaptive.bind(self.law.friction)
 
     def __getattr__(self, name: str) -> Any:
         if name in _STARTED_ATTRIBUTES and "robot" in self.__dict__:
@@ -427,14 +428,12 @@ class Controller:
         pin.computeCoriolisMatrix(model, data, q_in, qd_in)
         if self.python_subtasks:
             self.evaluate_python_subtasks(q_in, qd_in, t)
-        adaptive = self.adaptive
-        if adaptive is not None:
-            adaptive.friction(qd_in, self.law.bias)
         status = self._evaluate()
         if status:
             self.handle_status(status, q_in, qd_in, self._ref)
         if self._shaping is not None:
             self._shape()
+        adaptive = self.adaptive
         if adaptive is not None:  # the estimates for the next period (`control/adaptation/law.py`)
             step = self.step
             adaptive.update(q_in, qd_in, step.phi, step.zeta, step.zetadot, step.tau_applied)

@@ -291,8 +291,10 @@ class LawBinding:
     Attributes:
         out: The output vector; `signal(name)` gives views of it.
         psi_extra: (2, n) Psi and Psi_dot of the Python sub-tasks, written before `evaluate`.
-        bias: (n,) A model torque [N m] added to G in Delta of (8) (the adaptive law's estimated
-            friction), written before `evaluate`; zero by default.
+        friction: (3, n) rows b [N m s/rad], c [N m], v_c [rad/s]: the friction torque
+            F(zeta)_i = b_i zeta_i + c_i tanh(zeta_i / v_c,i) that the law adds to G in Delta of (8),
+            evaluated at zeta (the adaptive law's estimates, written before `evaluate`); b = c = 0
+            (v_c = 1) by default.
         q, qd, ref: The law's own input buffers (`bind` copies into them).
     """
 
@@ -303,7 +305,8 @@ class LawBinding:
         self.out = np.zeros(self.layout.out_size)
         self.work = np.zeros(self.layout.work_size)
         self.psi_extra = np.zeros((2, n))
-        self.bias = np.zeros(n)
+        self.friction = np.zeros((3, n))
+        self.friction[2] = 1.0
         self.q, self.qd, self.ref = np.zeros(n), np.zeros(n), np.zeros((3, m))
         self._user_e, self._user_p = np.zeros(m), np.zeros((2, m))
         callback = None
@@ -316,7 +319,7 @@ class LawBinding:
 
         spec = {
             "dof": n, "task_dim": m, "task": task_map_spec(task, data),
-            "M": data.M, "C": data.C, "g": data.g, "bias": self.bias,
+            "M": data.M, "C": data.C, "g": data.g, "friction": self.friction,
             "psi_extra": self.psi_extra, "user_e": self._user_e, "user_p": self._user_p,
             "out": self.out, "work": self.work, "in_q": self.q, "in_qd": self.qd, "in_ref": self.ref,
             "nonlinearity": callback,

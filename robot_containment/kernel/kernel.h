@@ -188,7 +188,8 @@ typedef struct {
     int n, m, frames;
     TaskMap tm;
     Buffer M, C, g;                    /* Pinocchio: crba (upper), computeCoriolisMatrix, gravity */
-    Buffer bias;                       /* model torque added to G in Delta (the adaptive law's friction) */
+    Buffer friction;                   /* (3, n) b, c, v_c: F(zeta) = b zeta + c tanh(zeta / v_c) added to G in
+                                          Delta (the adaptive law's estimated friction, evaluated at zeta) */
     Buffer phi, lam, b, sigma, limits; /* gains and B */
     Buffer H, c;                       /* quadratic sub-task: k grad f = H q - c */
     Buffer psi_extra;                  /* (2, n): Psi and Psi_dot of the Python sub-tasks */

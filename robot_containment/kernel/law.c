@@ -167,7 +167,8 @@ static int law_finish(Law *self, Work *W, Outputs *o, const double *q, const dou
                       const double *held)
 {
     const int n = self->n, m = self->m;
-    const double *M = PTR(self->M), *C = PTR(self->C), *g = PTR(self->g), *bias = PTR(self->bias);
+    const double *M = PTR(self->M), *C = PTR(self->C), *g = PTR(self->g);
+    const double *friction = PTR(self->friction);  /* rows: b, c, v_c (kernel.h) */
     const double *phi_gain = PTR(self->phi), *lam = PTR(self->lam), *b = PTR(self->b);
     const double *sigma = PTR(self->sigma), *limits = PTR(self->limits);
     const double *lo = PTR(self->guard_lower), *hi = PTR(self->guard_upper);
@@ -196,7 +197,8 @@ static int law_finish(Law *self, Work *W, Outputs *o, const double *q, const dou
         dissipation += W->e[i] * dp * phi_gain[i] * p + W->edot[i] * lam[i] * W->edot[i];
         potential += 0.5 * phi_gain[i] * p * p + 0.5 * lam[i] * W->e[i] * W->e[i];
     }
-    /* Delta = M zetadot + C zeta + G + bias - J^T f - S^T f_S; tau = Delta - Sigma phi (8); applied = S(tau) (2). */
+    /* Delta = M zetadot + C zeta + G + F(zeta) - J^T f - S^T f_S, F(zeta)_i = b_i zeta_i + c_i tanh(zeta_i / v_i);
+       tau = Delta - Sigma phi (8); applied = S(tau) (2). */
     double upsilon = 0.0, kinetic = 0.0, storage_rate = 0.0;
     int finite = 1;
     for (int i = 0; i < n; i++)
@@ -224,7 +226,8 @@ static int law_finish(Law *self, Work *W, Outputs *o, const double *q, const dou
         const double ups = fabs(inertial - jl);
         if (ups > upsilon)
             upsilon = ups;
-        o->delta[i] = inertial + g[i] + bias[i] - jf;
+        const double feed = friction[i] * o->zeta[i] + friction[n + i] * tanh(o->zeta[i] / friction[2 * n + i]);
+        o->delta[i] = inertial + g[i] + feed - jf;
         o->tau[i] = o->delta[i] - sigma[i] * o->phi[i];
         const double clipped = o->tau[i] > limits[i] ? limits[i] : (o->tau[i] < -limits[i] ? -limits[i] : o->tau[i]);
         o->applied[i] = held ? held[i] : clipped;

@@ -31,7 +31,7 @@ static int Law_init(Law *self, PyObject *args, PyObject *kwds)
     if (acquire(item(spec, "M"), n * n, 'F', 0, &self->M, "M") < 0 ||
         acquire(item(spec, "C"), n * n, 'F', 0, &self->C, "C") < 0 ||
         acquire(item(spec, "g"), n, 'C', 0, &self->g, "g") < 0 ||
-        acquire(item(spec, "bias"), n, 'C', 0, &self->bias, "bias") < 0 ||
+        acquire(item(spec, "friction"), 3 * n, 'C', 0, &self->friction, "friction") < 0 ||
         acquire(item(spec, "phi"), m, 'C', 0, &self->phi, "phi") < 0 ||
         acquire(item(spec, "lam"), m, 'C', 0, &self->lam, "lam") < 0 ||
         acquire(item(spec, "b"), m, 'C', 0, &self->b, "b") < 0 ||
@@ -80,7 +80,7 @@ static int Law_init(Law *self, PyObject *args, PyObject *kwds)
 static void Law_dealloc(Law *self)
 {
     taskmap_release(&self->tm);
-    Buffer *buffers[] = {&self->M, &self->C, &self->g, &self->bias, &self->phi, &self->lam, &self->b, &self->sigma,
+    Buffer *buffers[] = {&self->M, &self->C, &self->g, &self->friction, &self->phi, &self->lam, &self->b, &self->sigma,
                          &self->limits, &self->H, &self->c, &self->psi_extra, &self->guard_lower,
                          &self->guard_upper, &self->guard_gain, &self->guard_speed, &self->user_e, &self->user_p,
                          &self->out, &self->work, &self->in_q, &self->in_qd, &self->in_ref};

@@ -179,10 +179,10 @@ class AdaptationSpec:
                                          default=ADAPTATION.coulomb_velocity, units="rad/s")
     viscous_max: float | None = documented("upper bound of every viscous coefficient", number(positive=True),
                                            default=ADAPTATION.viscous_max, units="N m s/rad",
-                                           default_doc="0.1 B s/rad, <= 0.5 M_ii / T")
+                                           default_doc="0.1 B s/rad")
     coulomb_max: float | None = documented("upper bound of every Coulomb coefficient", number(positive=True),
                                            default=ADAPTATION.coulomb_max, units="N m",
-                                           default_doc="0.1 B, <= 0.5 M_ii v_c / T")
+                                           default_doc="0.1 B")
     rotor_inertia_max: float | None = documented("upper bound of every rotor inertia", number(positive=True),
                                                  default=ADAPTATION.rotor_inertia_max, units="kg m^2",
                                                  default_doc="10 M_ii(q_ref)")

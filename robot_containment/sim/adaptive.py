@@ -4,19 +4,19 @@ A controller with an `Adaptation` (`control/adaptation/law.py`) holds its estima
 its own model. Under sample-and-hold control the engine runs, per control instant and per adapting
 member:
 
-1. `prepare`: the estimated friction b qd + c tanh(qd / v_c) at the state the controller reads
-   (the law's feed-forward input `bias`), before the law (8) is evaluated;
-2. `read`: phi, zeta, zetadot of the law just evaluated, at that state;
-3. `update`: once the held torque is known (shaped and delayed), the law's update over the period
-   T: the estimates held over the next period, written into the model.
+1. `read`: phi, zeta, zetadot of the law just evaluated at the state the controller reads (the
+   law adds the estimated friction b zeta + c tanh(zeta / v_c) itself, from the coefficients
+   `AdaptiveLaw.write` keeps in its buffer);
+2. `update`: once the held torque is known (shaped and delayed), the law's update over the period
+   T: the estimates held over the next period, written into the model and the friction buffer.
 
 The estimates are therefore part of the state carried from one control instant to the next,
 exactly. Under continuous control (the ODE loop of `simulate` without a control_period) the
 estimates are integrated states instead, with the integrator's own tableau:
 
 1. `stage`: at stage s of a step, theta_s = theta_0 + dt sum_j a_sj k_j goes into the model and
-   the friction feed-forward (at the stage state) before Pinocchio's calls and the law;
-2. `stage_rate`: after the law, k_s = -P Y(q_s, qd_s, zeta_s, zetadot_s)^T phi_s (the tracking
+   the friction buffer before Pinocchio's calls and the law;
+2. `stage_rate`: after the law, k_s = -P Y_u(q_s, qd_s, zeta_s, zetadot_s)^T phi_s (the tracking
    term), with the stage's work qd_s^T tau_s and friction power for the energy balance;
 3. `finish_step`: theta = theta_0 + dt sum_s b_s k_s, the balance's integrals by the same
    quadrature, then the law's `settle` (least-squares step, projection) at the new state.
@@ -99,7 +99,6 @@ class AdaptiveMember:
 
     Args:
         law: The member's started adaptive law.
-        bias: The law's feed-forward input (the compiled law adds it to (8)).
         state: (q, qd) views of the engine's state: what the controller reads at control instants
             (noise included), the true state when a row is logged.
         signals: (phi, zeta, zetadot) views of the law's outputs.
@@ -110,11 +109,11 @@ class AdaptiveMember:
         rows: Logged rows.
     """
 
-    def __init__(self, law: AdaptiveLaw, bias: np.ndarray, state: tuple[np.ndarray, np.ndarray],
+    def __init__(self, law: AdaptiveLaw, state: tuple[np.ndarray, np.ndarray],
                  signals: tuple[np.ndarray, np.ndarray, np.ndarray], plant: Plant | None, rows: int,
                  stage: tuple[np.ndarray, np.ndarray, np.ndarray], tableau: tuple[np.ndarray, np.ndarray],
                  dt: float) -> None:
-        self.law, self.bias, self.state, self.signals, self.stage_views = law, bias, state, signals, stage
+        self.law, self.state, self.signals, self.stage_views = law, state, signals, stage
         a, b = tableau
         self._dt = float(dt)
         self._a, self._weights = dt * np.asarray(a, dtype=float), dt * np.asarray(b, dtype=float)  # dt a_sj, dt b_s
@@ -132,10 +131,6 @@ class AdaptiveMember:
                                  nan.copy(), nan.copy(), np.zeros(rows, dtype=bool))
         self._pulls = law.pulls
 
-    def prepare(self) -> None:
-        """The estimated friction at the state the controller reads, into the law's feed-forward."""
-        self.law.friction(self.state[1], self.bias)
-
     def read(self) -> None:
         """Keep the state read and the law's phi, zeta, zetadot of this control instant."""
         for row, value in zip(self._read, (*self.state, *self.signals)):
@@ -150,8 +145,8 @@ class AdaptiveMember:
 
     # ------------------------------------------------------------ continuous control
     def stage(self, s: int) -> None:
-        """Stage s of an integration step: theta_s into the model and the friction feed-forward at
-        the stage state (module docstring)."""
+        """Stage s of an integration step: theta_s into the model and the friction buffer (module
+        docstring)."""
         law = self.law
         if s == 0:
             self._start[:] = law.theta
@@ -159,7 +154,6 @@ class AdaptiveMember:
         else:
             theta = self._start + self._a[s, :s] @ self._rates[:s]
         law.write(theta)
-        law.friction(self.stage_views[1], self.bias, theta)
 
     def stage_rate(self, s: int) -> None:
         """After the law at stage s: the tracking term's rate, the work rate and the friction power."""

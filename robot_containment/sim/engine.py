@@ -13,8 +13,8 @@ Per evaluation (an RK4 stage, or one call of `Team.commands`):
 
 Python-evaluated pieces (user references, time-varying weights, non-quadratic sub-tasks) run as
 hooks between 1 and 3. Logging and the RK4 combination are the stepper's. At a control instant
-the adaptive laws of the members that adapt (`sim/adaptive.py`) set their friction feed-forward
-before 2 and update their estimates once the held torques are known; under continuous control
+the adaptive laws of the members that adapt (`sim/adaptive.py`) update their estimates once the
+held torques are known; under continuous control
 they integrate their estimates with the state (their stage values before 2, their rates after 3).
 """
 
@@ -169,7 +169,7 @@ class TeamEngine:
         member, offset = self.team.members[k], self.offsets[k]
         n = member.robot.dof
         step = member.controller.step
-        adaptive = AdaptiveMember(adaptive_law(member, self.control_period, self._integrate), member.controller.law.bias,
+        adaptive = AdaptiveMember(adaptive_law(member, self.control_period, self._integrate),
                                   (self.x[offset : offset + n], self.x[offset + n : offset + 2 * n]),
                                   (step.phi, step.zeta, step.zetadot), plant, rows, (*self._views[k], step.tau_applied),
                                   (np.array(self.integrator.a), np.array(self.integrator.b)), self.dt)
@@ -301,10 +301,7 @@ class TeamEngine:
         self.evaluate(0, t, MODE_HOLD)
 
     def _control_laws(self, t: float) -> None:
-        """The laws of a control instant at the state the controllers read (the adaptive laws'
-        friction feed-forward first)."""
-        for adaptive in self.adaptive:
-            adaptive.prepare()
+        """The laws of a control instant at the state the controllers read."""
         self.evaluate(0, t, MODE_CONTROL)
         for adaptive in self.adaptive:
             adaptive.read()

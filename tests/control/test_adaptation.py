@@ -173,13 +173,47 @@ def test_bad_options_are_refused_naming_the_key(options, problem):
 
 
 def test_the_tracking_rate_is_minus_the_gain_times_the_regressors_transpose_times_phi():
-    """`rate` forms Y^T phi without forming Y: against the full Y of `torque_regressor` (the bodies'
-    columns of Pinocchio's regressors, then the joint terms' diagonals) at random states."""
+    """`rate` forms Y_u^T phi without forming Y_u: against the full Y_u of `torque_regressor` (the
+    bodies' columns of Pinocchio's regressors, then the joint terms' diagonals, friction at qd) at
+    random states."""
     law = _adaptive(paper_robot("exp_follower"), friction="viscous+coulomb", rotor_inertia=True).adaptive
     rng = np.random.default_rng(3)
     for _ in range(5):
         q, qd, phi, zeta, zetadot = (rng.normal(size=law.n) for _ in range(5))
-        Y = law.torque_regressor(q, qd, zeta, zetadot)
+        Y = law.torque_regressor(q, qd, zeta, zetadot, friction_at=qd)
         assert Y.shape == (law.n, law.space.size)
         np.testing.assert_allclose(law.rate(q, qd, phi, zeta, zetadot), -(law.gain @ (Y.T @ phi)), rtol=1e-12,
                                    atol=1e-12 * np.abs(law.gain).max())
+
+
+def test_the_compiled_law_feeds_forward_the_regressor_times_the_estimates():
+    """Delta of (8) is Y(q, qd, zeta, zetadot) theta_hat - J^T(...): between two estimates (bodies,
+    rotor inertia and friction all different) at one state, Delta differs by Y (theta_1 - theta_2),
+    Y with the friction columns at zeta (b zeta + c tanh(zeta / v_c), fed forward by the kernel)."""
+    robot = Robot.load("ur5", "tool0", "xyz", load_geometry=False)
+    q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        controller = Controller(robot, q_reference=q0, adaptation=Adaptation(friction="viscous+coulomb",
+                                                                                  rotor_inertia=True))
+    law = controller.adaptive
+    rng = np.random.default_rng(11)
+    inside = [law.space.interior(law.nominal), law.nominal + np.concatenate(
+        [np.zeros(law.space.body_size), 0.8 * law.space.joint_upper])]
+    assert all(law.space.contains(theta) for theta in inside)
+    for _ in range(5):
+        q, qd = q0 + 0.1 * rng.normal(size=6), 0.5 * rng.normal(size=6)
+        x, xd = robot.task_position(q) + 0.01 * rng.normal(size=3), 0.1 * rng.normal(size=3)
+        deltas, signals = [], []
+        for theta in inside:
+            law.theta = theta.copy()
+            law.write()
+            step = controller.compute(q, qd, x, xd)
+            deltas.append(step.delta.copy())
+            signals.append((step.zeta.copy(), step.zetadot.copy()))
+        np.testing.assert_array_equal(signals[0][0], signals[1][0])  # zeta is kinematic: the estimates do not move it
+        zeta, zetadot = signals[0]
+        assert np.abs(zeta).min() > 0  # every friction column is excited
+        Y = law.torque_regressor(q, qd, zeta, zetadot)
+        expected = Y @ (inside[0] - inside[1])
+        np.testing.assert_allclose(deltas[0] - deltas[1], expected, rtol=0, atol=1e-10 * np.abs(expected).max())

@@ -26,7 +26,8 @@ class Adaptation:
         bandwidth: kappa: the tracking term's adaptation bandwidth, in units of the velocity
             loop's rate min_i sigma_i / M_ii(q_ref), capped by the sampled-loop limit.
         friction: Joint friction terms estimated: "none", "viscous" (b qd), "coulomb"
-            (c tanh(qd / v_c)) or "viscous+coulomb".
+            (c tanh(qd / v_c)) or "viscous+coulomb"; the law feeds them forward at zeta (b zeta +
+            c tanh(zeta / v_c)), and the plant's rest, b (qd - zeta) + ..., only dissipates.
         rotor_inertia: Estimate a rotor inertia per joint (added to M's diagonal, like
             Pinocchio's `armature`).
         terms: "full" (every inertial parameter, Y of M zetadot + C zeta + G) or "gravity" (masses
@@ -44,11 +45,8 @@ class Adaptation:
             estimates keep following a changing payload.
         coulomb_velocity: [rad/s] v_c of the smooth Coulomb term c tanh(qd / v_c) (the package's
             plants use the same, `sim.plant.COULOMB_VELOCITY`).
-        viscous_max: [N m s/rad] Upper bound of every viscous coefficient; None: 0.1 B_i s/rad, and
-            at most 0.5 M_ii / T (friction compensation held over a period T feeds the velocity back
-            with the loop gain b_i T / M_ii, which the sampled loop survives below 1).
-        coulomb_max: [N m] Upper bound of every Coulomb coefficient; None: 0.1 B_i, and at most
-            0.5 M_ii v_c / T (the same loop gain at zero velocity).
+        viscous_max: [N m s/rad] Upper bound of every viscous coefficient; None: 0.1 B_i s/rad.
+        coulomb_max: [N m] Upper bound of every Coulomb coefficient; None: 0.1 B_i.
         rotor_inertia_max: [kg m^2] Upper bound of every rotor inertia; None: 10 M_ii(q_ref).
     """
 

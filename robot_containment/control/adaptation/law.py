@@ -1,13 +1,16 @@
 """The adaptive bounded-input law: (8) with the model terms from estimated parameters.
 
 The law (8) cancels M zetadot + C zeta + G with the model's terms. The adaptive law replaces them
-by Y(q, qd, zeta, zetadot) theta_hat (`model/regressor.py`) plus the estimated joint friction and
-rotor inertia; the controller's model holds theta_hat (its inertias and `armature` are written from
-it), so the compiled law is unchanged. With phi = qd - zeta, the sliding variable of (11),
+by Y(q, qd, zeta, zetadot) theta_hat (`model/regressor.py`): the bodies' terms, the rotor inertia
+Ia zetadot and the joint friction fed forward at zeta, b zeta + c tanh(zeta / v_c). The controller's
+model holds theta_hat (its inertias and `armature` are written from it) and the compiled law adds
+the friction from the coefficients `write` puts in its buffer. With phi = qd - zeta, the sliding
+variable of (11),
 
-    theta_hat_dot = -P (Y^T phi + rho A^T eps),   theta_hat in Theta (projection, `parameters.py`)
+    theta_hat_dot = -P (Y_u^T phi + rho A^T eps),   theta_hat in Theta (projection, `parameters.py`)
 
-- Y^T phi is the Slotine-Li tracking term;
+- Y_u^T phi is the Slotine-Li tracking term, Y_u = Y with the friction columns at qd (qd and
+  tanh(qd / v_c)): where the arm lags zeta (dry friction holding it) the estimates do not wind up;
 - A theta = B is the energy balance of the arm over the last periods, filtered: per control
   period T with the torque u held, E(q_k, qd_k) - E(q_k-1, qd_k-1) + (friction work) = (q_k -
   q_k-1)^T u_k-1, E the energy regressor; eps = A theta_hat - B = A theta_tilde its prediction
@@ -16,9 +19,15 @@ it), so the compiled law is unchanged. With phi = qd - zeta, the sliding variabl
   excites them (composite adaptation, Slotine and Li 1989).
 
 Storage: V_a = V + 1/2 theta_tilde^T P^-1 theta_tilde (V of (11) with the plant's M). Along the
-closed loop dV/dt = -(e^T dP/de Phi P + edot^T Lambda edot) + phi^T Y theta_tilde (saturated or not,
-as in (15)); the tracking term cancels the last term, the least-squares term adds -1/2 rho eps^2,
-forgetting (P moving back to Gamma) and the projection only remove storage: V_a never increases.
+closed loop dV/dt = -(e^T dP/de Phi P + edot^T Lambda edot) + phi^T Y theta_tilde - phi^T F_phi
+(saturated or not, as in (15)), F_phi = b phi + c (tanh(qd / v_c) - tanh(zeta / v_c)) the plant's
+friction beyond its value at zeta. The tracking term leaves phi^T (Y - Y_u) theta_tilde =
+-phi^T F_phi(theta_tilde), and the two together are -phi^T F_phi(theta_hat) <= 0: the friction
+estimates are >= 0 and tanh increases. The least-squares term adds -1/2 rho eps^2, forgetting (P
+moving back to Gamma) and the projection only remove storage: V_a never increases. Friction fed
+forward at qd would be positive velocity feedback of loop gain b T / M_ii over a held period
+(unstable beyond 1: a light wrist could not cancel its friction); zeta depends on q and the
+reference, not on qd, so the friction estimates need no such bound.
 
 Gamma (the default sizing): per body the metric of the body's scaled pseudo-inertia (Frobenius),
 scaled so that the body's excited directions adapt at the same rate (a body excited less than
@@ -50,8 +59,6 @@ from ...model.robot import Robot
 from .config import Adaptation
 from .parameters import ParameterSet, body_bounds
 
-SAMPLED_FRICTION = 0.5  # b_i T / M_ii and c_i T / (v_c M_ii) at the most: the friction compensation held over a
-# period T is positive velocity feedback of that loop gain, which the sampled loop survives below 1
 ENERGY_FILTER = 5.0  # [1/s] the energy balance's filter rate
 SAMPLED_LIMIT = 0.25  # T omega_a^2 / omega at the most (module docstring)
 WEAKEST_BODY = 1e-3  # of the most excited body's excitation: the least a body's gain is sized for (module docstring)
@@ -126,9 +133,7 @@ class AdaptiveLaw:
         for kind in self.kinds:
             bound = {"viscous": config.viscous_max, "coulomb": config.coulomb_max,
                      "rotor_inertia": config.rotor_inertia_max}[kind]
-            default = {"viscous": np.minimum(0.1 * B, SAMPLED_FRICTION * inertia / self.period),
-                       "coulomb": np.minimum(0.1 * B, SAMPLED_FRICTION * inertia * config.coulomb_velocity / self.period),
-                       "rotor_inertia": 10.0 * inertia}[kind]
+            default = {"viscous": 0.1 * B, "coulomb": 0.1 * B, "rotor_inertia": 10.0 * inertia}[kind]
             upper.append(np.full(n, bound) if bound is not None else default)
         self.space = ParameterSet(bodies, np.concatenate(upper) if upper else np.zeros(0))
         self.nominal = self.theta_of(model, np.zeros(n), np.zeros(n))
@@ -140,6 +145,7 @@ class AdaptiveLaw:
         self.weight = 1.0 / noise**2 if config.identification else 0.0
         self._filter = math.exp(-ENERGY_FILTER * self.period)
         self.pulls = 0  # projections that needed the fallback pull (`ParameterSet.project`)
+        self._feed: np.ndarray | None = None  # the compiled law's friction buffer (`bind`)
         self.reset()
 
     # ------------------------------------------------------------------ sizing
@@ -225,8 +231,8 @@ class AdaptiveLaw:
 
     def write(self, theta: np.ndarray | None = None) -> None:
         """Put theta (default: theta_hat) into the controller's model: the inertias of the adapted
-        bodies and the armature (rotor inertia); the friction enters through `friction`. Every mass
-        must be > 0 (in Theta they are)."""
+        bodies and the armature (rotor inertia), and the friction coefficients into the compiled
+        law's buffer (`bind`). Every mass must be > 0 (in Theta they are)."""
         theta = self.theta if theta is None else theta
         model = self.robot.model
         for k, j in enumerate(self.joints):
@@ -234,26 +240,29 @@ class AdaptiveLaw:
         if "rotor_inertia" in self.kinds:
             start = self.space.body_size + self.n * self.kinds.index("rotor_inertia")
             model.armature[:] = theta[start : start + self.n]
+        if self._feed is not None:
+            for row, kind in enumerate(("viscous", "coulomb")):
+                if kind in self.kinds:
+                    start = self.space.body_size + self.n * self.kinds.index(kind)
+                    self._feed[row] = theta[start : start + self.n]
 
     # ------------------------------------------------------------------ the terms
-    def friction(self, qd: np.ndarray, out: np.ndarray, theta: np.ndarray | None = None) -> np.ndarray:
-        """The estimated friction torque b qd + c tanh(qd / v_c) [N m] of theta (default theta_hat)
-        into `out` (the law's feed-forward)."""
-        out[:] = 0.0
-        theta = self.theta if theta is None else theta
-        for kind in self.kinds:
-            start = self.space.body_size + self.n * self.kinds.index(kind)
-            coefficients = theta[start : start + self.n]
-            if kind == "viscous":
-                out += coefficients * qd
-            elif kind == "coulomb":
-                out += coefficients * np.tanh(qd / self.config.coulomb_velocity)
-        return out
+    def bind(self, feed: np.ndarray) -> None:
+        """Write the estimated friction into `feed` from now on: the compiled law's (3, n) friction
+        buffer (`kernel.binding.LawBinding.friction`), which adds b zeta + c tanh(zeta / v_c) to
+        (8); `write` keeps it current."""
+        self._feed = feed
+        feed[:] = 0.0
+        feed[2] = self.config.coulomb_velocity
+        self.write()
 
-    def torque_regressor(self, q: np.ndarray, qd: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
-        """Y of the module docstring (n x p): Y theta = M zetadot + C(q, qd) zeta + G + friction(qd) + Ia zetadot."""
+    def torque_regressor(self, q: np.ndarray, qd: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray,
+                         friction_at: np.ndarray | None = None) -> np.ndarray:
+        """Y of the module docstring (n x p): Y theta = M zetadot + C(q, qd) zeta + G + b w +
+        c tanh(w / v_c) + Ia zetadot, with the friction at w = `friction_at` (default zeta, where
+        the compiled law feeds it forward; qd: the tracking term's Y_u)."""
         bodies = self._body_regressor(q, qd, zeta, zetadot)[:, self._columns]
-        columns = self._joint_columns(qd, zetadot)
+        columns = self._joint_columns(zeta if friction_at is None else friction_at, zetadot)
         return np.hstack([bodies, *(np.diag(columns[kind]) for kind in self.kinds)])
 
     def _body_regressor(self, q: np.ndarray, qd: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
@@ -262,9 +271,10 @@ class AdaptiveLaw:
             return self.regressor.gravity(q)
         return self.regressor.torque(q, qd, zeta, zetadot)
 
-    def _joint_columns(self, qd: np.ndarray, zetadot: np.ndarray) -> dict[str, np.ndarray]:
-        """The diagonals of Y's joint-term columns: qd (viscous), tanh(qd / v_c) (Coulomb), zetadot (rotor)."""
-        return {"viscous": qd, "coulomb": np.tanh(qd / self.config.coulomb_velocity), "rotor_inertia": zetadot}
+    def _joint_columns(self, w: np.ndarray, zetadot: np.ndarray) -> dict[str, np.ndarray]:
+        """The diagonals of the joint-term columns with the friction at the velocity w: w (viscous),
+        tanh(w / v_c) (Coulomb), zetadot (rotor)."""
+        return {"viscous": w, "coulomb": np.tanh(w / self.config.coulomb_velocity), "rotor_inertia": zetadot}
 
     def largest_gravity(self, configurations: np.ndarray) -> np.ndarray:
         """Omega_i of (10) over Theta: an upper bound of |G_i(q; theta)| [N m] for every theta in
@@ -299,7 +309,8 @@ class AdaptiveLaw:
 
     # ------------------------------------------------------------------ the update
     def rate(self, q: np.ndarray, qd: np.ndarray, phi: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
-        """The tracking term's theta_hat_dot = -P Y(q, qd, zeta, zetadot)^T phi [parameter units / s]."""
+        """The tracking term's theta_hat_dot = -P Y_u^T phi [parameter units / s], Y_u = Y with the
+        friction columns at qd (module docstring)."""
         columns = self._joint_columns(qd, zetadot)
         gradient = np.concatenate([(phi @ self._body_regressor(q, qd, zeta, zetadot))[self._columns],
                                    *(columns[kind] * phi for kind in self.kinds)])  # Y^T phi, Y not formed
