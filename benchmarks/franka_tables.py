@@ -12,7 +12,8 @@ franky-sim's posture. Needs the extra: pip install '.[franka]'.
    joints' friction too (`Adaptation(friction="viscous+coulomb")`, rotor inertia estimated where the
    model lacks it), as the gradient law alone (identification=False: franky-sim's joints have dry
    friction, which the energy balance's smooth friction power misstates, so the least-squares term
-   biases the estimates). RMS error over [1 s, end] and over the last 2 s, cycles per wall second, robot
+   biases the estimates), and as the default composite law. RMS error over [1 s, end] and over the
+   last 2 s, cycles per wall second, robot
    states without a command of ours, the largest rate of the command the robot applied.
 The containment numbers come from examples/franka/franka_team.py (it prints them).
 """
@@ -39,6 +40,8 @@ VARIANTS: dict[str, tuple[dict, bool, Adaptation | None]] = {
         ({}, True, Adaptation(friction="viscous+coulomb", rotor_inertia=True, identification=False)),
     "Adaptation(friction=\"viscous+coulomb\", identification=False), model + hand load + rotor inertia, start posture":
         (FULL, True, FRICTION),
+    "Adaptation(friction=\"viscous+coulomb\") (composite), model + hand load + rotor inertia, start posture":
+        (FULL, True, Adaptation(friction="viscous+coulomb")),
 }
 
 
