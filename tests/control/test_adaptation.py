@@ -217,3 +217,33 @@ def test_the_compiled_law_feeds_forward_the_regressor_times_the_estimates():
         Y = law.torque_regressor(q, qd, zeta, zetadot)
         expected = Y @ (inside[0] - inside[1])
         np.testing.assert_allclose(deltas[0] - deltas[1], expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+@pytest.mark.slow
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), step=st.floats(1e-6, 1e-2), condition=st.floats(1.0, 1e4))
+def test_the_cuts_kept_between_projections_do_not_change_them(space_and_nominal, seed, step, condition):
+    """Each projection starts from the cuts the previous one kept (`ParameterSet.project`); every cut
+    contains all of Theta, so the result is still the projection onto Theta, to the accuracy at
+    which the rounds stop (in Theta to its tolerance, where a curved face is met by planes): along
+    a path of updates that leave the set, within 1e-3 of the projection's step (in the gain's
+    metric) of the points found with the cuts forgotten before every projection, and in Theta."""
+    space, nominal = space_and_nominal
+    rng = np.random.default_rng(seed)
+    gain = _metric(rng, space.size, condition)
+    scale = step * (1 + np.abs(nominal).max()) / np.linalg.norm(gain, 2)
+    space.restart()
+    theta = nominal.copy()
+    for _ in range(8):
+        x = theta + scale * gain @ rng.normal(size=space.size)
+        kept, pulled = space.project(x, gain, inside=theta)
+        saved = space._kept
+        space.restart()
+        fresh, fresh_pulled = space.project(x, gain, inside=theta)
+        space._kept = saved
+        assert space.contains(kept)
+        if not (pulled or fresh_pulled):  # the pull is the fallback's point, not the projection
+            inverse = np.linalg.inv(gain)
+            apart, moved = kept - fresh, x - fresh
+            assert apart @ inverse @ apart <= 1e-6 * (moved @ inverse @ moved) + 1e-30
+        theta = kept

@@ -187,6 +187,7 @@ class AdaptiveLaw:
         """theta_hat = the URDF's parameters (zero joint terms), P = Gamma; the model follows."""
         self.theta = self.nominal.copy()
         self.gain = self.gain0.copy()
+        self.space.restart()
         self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # q, the held torque, friction power
         self._energy: np.ndarray | None = None
         self.restart()

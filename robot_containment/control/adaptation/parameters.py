@@ -102,16 +102,16 @@ def body_bounds(model: pin.Model, joint: int, mass_range: tuple[float, float], p
 def _multipliers(G: np.ndarray, h: np.ndarray) -> np.ndarray:
     """argmin over lambda >= 0 of 1/2 lambda^T G lambda - h^T lambda (G = C P C^T, positive
     semidefinite): the multipliers of the P^-1-metric projection onto {x : C x >= d}, h = d - C y.
-    By the kernel's active set (`kernel.binding.nonnegative_qp`; a tiny ridge keeps G regular when
-    two cuts are parallel).
+    By the kernel's active set (`kernel.binding.nonnegative_qp`; a tiny ridge, added to G in place,
+    keeps it regular when two cuts are parallel).
 
     Raises:
         RuntimeError: The active set did not converge.
     """
     if h.size == 1:  # one cut: its multiplier in closed form
         return np.array([max(float(h[0]) / max(float(G[0, 0]), 1e-300), 0.0)])
-    ridge = 1e-14 * max(float(np.trace(G)), 1e-300)
-    return nonnegative_qp(G + ridge * np.eye(h.size), h)
+    G.flat[:: h.size + 1] += 1e-14 * max(float(np.trace(G)), 1e-300)  # G is the caller's temporary
+    return nonnegative_qp(G, h)
 
 
 class ParameterSet:
@@ -134,6 +134,11 @@ class ParameterSet:
             count, BODY_PARAMETERS)
         self._mass = np.array([b.mass for b in bodies], dtype=float).reshape(count, 2)
         self._bounds = ParameterBounds(self._maps, self._sphere_rows, self._mass, self.joint_upper, FEASIBILITY)
+        self.restart()
+
+    def restart(self) -> None:
+        """Forget the cuts kept from the previous projection (`project`)."""
+        self._kept = (np.zeros((0, self.size)), np.zeros(0))
 
     # ------------------------------------------------------------------ membership
     def _violations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -157,10 +162,14 @@ class ParameterSet:
         supporting halfspaces the current point violates and projects theta (not the current point)
         onto the intersection of the cuts that are active so far (a polyhedron that contains
         Theta, so every round's point is no farther from any point of Theta than theta is; the
-        inactive ones are dropped, which bounds each round's work). When PROJECTION_ROUNDS have not
-        ended inside Theta, or the cuts outnumber the dimensions (at most that many are independent
-        at the projection; more come from a jump far outside Theta, and would make each round's least
-        squares ever larger), or a round's least squares does not converge, the last point is pulled
+        inactive ones are dropped, which bounds each round's work). The rounds start from the cuts
+        that were active at the previous projection: every cut contains all of Theta whichever
+        point it was formed at, and where the estimates rest on the boundary the next update
+        leaves it across the same face, so the first round usually ends inside. When
+        PROJECTION_ROUNDS have not ended inside Theta, or the cuts outnumber the dimensions (at
+        most that many are independent at the projection; more come from a jump far outside Theta,
+        and would make each round's least squares ever larger), or a round's least squares does
+        not converge, the kept cuts are forgotten and the last point is pulled
         until it is in Theta towards a point strictly inside: `inside` (a point of Theta, such as
         the previous estimate, which may lie on the boundary) moved PULL_ANCHOR of the way to
         `interior`, or `interior(theta)` itself.
@@ -170,28 +179,41 @@ class ParameterSet:
         """
         y = np.array(theta, dtype=float)
         x = y
-        C, bounds = np.zeros((0, self.size)), np.zeros(0)
-        for _ in range(PROJECTION_ROUNDS):
-            rows, d = self._violations(x)
-            if not len(d):
-                return x, False
-            C, bounds = np.vstack([C, rows]), np.concatenate([bounds, d])
-            if len(bounds) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
-                break
-            PC = gain @ C.T
-            try:
-                lam = _multipliers(C @ PC, bounds - C @ y)
-            except RuntimeError:  # the active set did not converge (nearly parallel cuts): the pull takes over
-                break
-            x = y + PC @ lam
-            active = lam > ACTIVE * lam.max(initial=0.0)  # the cuts that shape x; the others are dropped
-            # (each cut alone contains Theta)
-            C, bounds = C[active], bounds[active]
+        C, bounds = self._kept
+        try:
+            if len(bounds) and bool(np.any(C @ y < bounds)):
+                x, C, bounds = self._onto(y, gain, C, bounds)
+            for _ in range(PROJECTION_ROUNDS):
+                rows, d = self._violations(x)
+                if not len(d):
+                    self._kept = (C, bounds)
+                    return x, False
+                C, bounds = np.vstack([C, rows]), np.concatenate([bounds, d])
+                if len(bounds) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
+                    break
+                x, C, bounds = self._onto(y, gain, C, bounds)
+        except RuntimeError:  # the active set did not converge (nearly parallel cuts): the pull takes over
+            pass
+        self.restart()
         if not self._bounds.violated(x):
             return x, False
         centre = self.interior(y)
         anchor = centre if inside is None else (1 - PULL_ANCHOR) * np.asarray(inside, dtype=float) + PULL_ANCHOR * centre
         return self._pull(x, anchor), True
+
+    @staticmethod
+    def _onto(y: np.ndarray, gain: np.ndarray, C: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                                            np.ndarray]:
+        """The gain-metric projection of y onto {x : C x >= bounds}, and the cuts that shape it
+        (the others are dropped: each cut alone contains Theta).
+
+        Raises:
+            RuntimeError: The active set did not converge.
+        """
+        PC = gain @ C.T
+        lam = _multipliers(C @ PC, bounds - C @ y)
+        active = lam > ACTIVE * lam.max(initial=0.0)
+        return y + PC @ lam, C[active], bounds[active]
 
     def _pull(self, x: np.ndarray, inside: np.ndarray) -> np.ndarray:
         """The point of the segment from `inside` (strictly inside Theta) to x nearest x that is in
