@@ -42,8 +42,10 @@ def parameter_cuts(bodies: int, joints: int, tolerance: float, near_null: float,
                    spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray, cuts: np.ndarray, /) -> int:
     """The number of halfspaces written into `cuts`, one per constraint theta violates (see estimates.c)."""
 
-def nonnegative_qp(G: np.ndarray, h: np.ndarray, lam: np.ndarray, /) -> bool:
-    """argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam into `lam`; whether the active set converged."""
+def cut_projection(gain: np.ndarray, C: np.ndarray, bounds: np.ndarray, y: np.ndarray, x: np.ndarray, lam: np.ndarray,
+                   /) -> bool:
+    """The gain-metric projection of y onto {x : C x >= bounds} into `x`, its multipliers into `lam`;
+    whether the active set converged (see estimates.c)."""
 
 def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float, /) -> None:
     """One recursive least-squares step of row . theta = target, on gain and theta in place."""

@@ -466,17 +466,21 @@ class ParameterBounds:
         return self._cuts[:count]
 
 
-def nonnegative_qp(G: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam (G (k, k) positive definite),
-    by Lawson and Hanson's active set (`estimates.c`).
+def cut_projection(gain: np.ndarray, C: np.ndarray, bounds: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The projection x of y onto {x : C x >= bounds} in the metric gain^-1 (gain (p, p) positive
+    definite, C (k, p)), and its multipliers lam >= 0: x = y + gain C^T lam, lam the argmin over
+    lam >= 0 of 1/2 lam^T G lam - h^T lam, G = C gain C^T (with a ridge of 1e-14 tr G), h = bounds -
+    C y, by Lawson and Hanson's active set (`estimates.c`).
 
     Raises:
         RuntimeError: The active set did not converge, or a passive block of G is not positive definite.
     """
-    lam = np.zeros(len(h))
-    if not _kernel.nonnegative_qp(np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(h, dtype=float), lam):
-        raise RuntimeError("nonnegative_qp: the active set did not converge")
-    return lam
+    x, lam = np.zeros(len(y)), np.zeros(len(bounds))
+    if not _kernel.cut_projection(np.ascontiguousarray(gain, dtype=float), np.ascontiguousarray(C, dtype=float),
+                                  np.ascontiguousarray(bounds, dtype=float), np.ascontiguousarray(y, dtype=float),
+                                  x, lam):
+        raise RuntimeError("cut_projection: the active set did not converge")
+    return x, lam
 
 
 def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float) -> None:

@@ -350,73 +350,47 @@ static int solve_on(const double *G, const double *h, const int *set, int count,
     return 1;
 }
 
-PyObject *kernel_nonnegative_qp(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+/* argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam (G k x k positive definite): Lawson and
+   Hanson's active set on the quadratic form. Passive indices (free) in `set`; w = h - G lam the
+   negative gradient; each outer step frees the index of the largest w, each inner step moves
+   towards the passive solution until an index reaches zero and leaves the set. `work` holds
+   3 k + 2 k^2 doubles, `set` 2 k ints (zeroed). Returns whether it converged. */
+static int active_set(const double *G, const double *h, double *lam, int k, double *work, int *set)
 {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "nonnegative_qp(G, h, lam) takes 3 arguments");
-        return NULL;
-    }
-    Py_ssize_t k = PyObject_Length(args[1]);
-    if (k < 0)
-        return NULL;
-    Buffer b[3] = {0};
-    double *work = NULL;
-    int *set = NULL;
-    const Py_ssize_t counts[3] = {k * k, k, k};
-    const char *names[3] = {"G", "h", "lam"};
-    PyObject *result = NULL;
-    for (int i = 0; i < 3; i++)
-        if (acquire(args[i], counts[i], 'C', i == 2, &b[i], names[i]) < 0)
-            goto done;
-    const double *G = PTR(b[0]), *h = PTR(b[1]);
-    double *lam = PTR(b[2]);
-    /* argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam (G positive definite): Lawson and Hanson's
-       active set on the quadratic form. Passive indices (free) in `set`; w = h - G lam the negative
-       gradient; each outer step frees the index of the largest w, each inner step moves towards the
-       passive solution until an index reaches zero and leaves the set. */
-    const size_t m = (size_t)(k > 0 ? k : 1);
-    work = PyMem_Malloc((3 * m + 2 * m * m) * sizeof(double));
-    set = PyMem_Calloc(2 * m, sizeof(int));
-    if (work == NULL || set == NULL) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    double *z = work, *rhs = work + m, *sub = work + 3 * m, *L = sub + m * m;  /* rhs: 2 m (right side, solution) */
-    int *in_set = set + m, count = 0, converged = 0;
+    double *z = work, *rhs = work + k, *sub = work + 3 * k, *L = sub + k * k;  /* rhs: 2 k (right side, solution) */
+    int *in_set = set + k, count = 0;
     double scale = 0.0;
-    for (Py_ssize_t i = 0; i < k; i++) {
+    for (int i = 0; i < k; i++) {
         lam[i] = 0.0;
         scale = fmax(scale, fabs(h[i]));
     }
     const double tol = 1e-14 * fmax(scale, 1e-300);
-    for (int outer = 0; outer < 3 * (int)k + 1; outer++) {
+    for (int outer = 0; outer < 3 * k + 1; outer++) {
         int best = -1;
         double largest = tol;
-        for (Py_ssize_t i = 0; i < k; i++) {
+        for (int i = 0; i < k; i++) {
             double acc = h[i];  /* the negative gradient w_i */
-            for (Py_ssize_t j = 0; j < k; j++)
+            for (int j = 0; j < k; j++)
                 acc -= G[i * k + j] * lam[j];
             if (!in_set[i] && acc > largest) {
                 largest = acc;
-                best = (int)i;
+                best = i;
             }
         }
-        if (best < 0) {
-            converged = 1;
-            break;
-        }
+        if (best < 0)
+            return 1;
         set[count++] = best;
         in_set[best] = 1;
-        for (int inner = 0; inner < 3 * (int)k + 1; inner++) {
-            if (!solve_on(G, h, set, count, (int)k, z, sub, L, rhs))
-                goto finish;
+        for (int inner = 0; inner < 3 * k + 1; inner++) {
+            if (!solve_on(G, h, set, count, k, z, sub, L, rhs))
+                return 0;
             double alpha = 1.0;
             for (int a = 0; a < count; a++) {
                 const int i = set[a];
                 if (z[i] <= 0.0)
                     alpha = fmin(alpha, lam[i] / (lam[i] - z[i]));
             }
-            for (Py_ssize_t i = 0; i < k; i++)
+            for (int i = 0; i < k; i++)
                 lam[i] += alpha * (z[i] - lam[i]);
             if (alpha >= 1.0)
                 break;
@@ -436,12 +410,76 @@ PyObject *kernel_nonnegative_qp(PyObject *module, PyObject *const *args, Py_ssiz
             count = kept;
         }
     }
-finish:
+    return 0;
+}
+
+PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "cut_projection(gain, C, bounds, y, x, lam) takes 6 arguments");
+        return NULL;
+    }
+    const Py_ssize_t p = PyObject_Length(args[3]), k = PyObject_Length(args[2]);
+    if (p < 0 || k < 0)
+        return NULL;
+    Buffer b[6] = {0};
+    double *work = NULL;
+    int *set = NULL;
+    const Py_ssize_t counts[6] = {p * p, k * p, k, p, p, k};
+    const char *names[6] = {"gain", "C", "bounds", "y", "x", "lam"};
+    PyObject *result = NULL;
+    for (int i = 0; i < 6; i++)
+        if (acquire(args[i], counts[i], 'C', i >= 4, &b[i], names[i]) < 0)
+            goto done;
+    const double *P = PTR(b[0]), *C = PTR(b[1]), *bounds = PTR(b[2]), *y = PTR(b[3]);
+    double *x = PTR(b[4]), *lam = PTR(b[5]);
+    /* The P^-1-metric projection of y onto {x : C x >= bounds}: x = y + P C^T lam, lam the
+       multipliers of the dual, argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam with G = C P C^T
+       (plus a ridge of 1e-14 tr G, which keeps G regular when two cuts are parallel) and
+       h = bounds - C y. */
+    const size_t m = (size_t)(k > 0 ? k : 1);
+    work = PyMem_Malloc((p * m + m * m + m + 3 * m + 2 * m * m) * sizeof(double));
+    set = PyMem_Calloc(2 * m, sizeof(int));
+    if (work == NULL || set == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *PC = work, *G = PC + p * m, *h = G + m * m, *scratch = h + m;  /* PC: p x k, row-major */
+    for (Py_ssize_t i = 0; i < p; i++)
+        for (Py_ssize_t a = 0; a < k; a++) {
+            double acc = 0.0;
+            for (Py_ssize_t j = 0; j < p; j++)
+                acc += P[i * p + j] * C[a * p + j];
+            PC[i * k + a] = acc;
+        }
+    double trace = 0.0;
+    for (Py_ssize_t a = 0; a < k; a++) {
+        double cy = 0.0;
+        for (Py_ssize_t j = 0; j < p; j++)
+            cy += C[a * p + j] * y[j];
+        h[a] = bounds[a] - cy;
+        for (Py_ssize_t c = 0; c < k; c++) {
+            double acc = 0.0;
+            for (Py_ssize_t j = 0; j < p; j++)
+                acc += C[a * p + j] * PC[j * k + c];
+            G[a * k + c] = acc;
+        }
+        trace += G[a * k + a];
+    }
+    for (Py_ssize_t a = 0; a < k; a++)
+        G[a * k + a] += 1e-14 * fmax(trace, 1e-300);
+    const int converged = active_set(G, h, lam, (int)k, scratch, set);
+    for (Py_ssize_t i = 0; i < p; i++) {
+        double acc = y[i];
+        for (Py_ssize_t a = 0; a < k; a++)
+            acc += PC[i * k + a] * lam[a];
+        x[i] = acc;
+    }
     result = PyBool_FromLong(converged);
 done:
     PyMem_Free(work);
     PyMem_Free(set);
-    for (int i = 0; i < 3; i++)
+    for (int i = 0; i < 6; i++)
         release(&b[i]);
     return result;
 }

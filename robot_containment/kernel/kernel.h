@@ -291,7 +291,7 @@ extern PyTypeObject StepperType;
 /* ------------------------------------------------------------------ the adaptive law's estimates (estimates.c) */
 PyObject *kernel_parameter_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
-PyObject *kernel_nonnegative_qp(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
+PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 PyObject *kernel_least_squares_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 
 #pragma GCC visibility pop

@@ -15,7 +15,7 @@ from scipy.optimize import nnls
 from robot_containment import Controller
 from robot_containment.control.adaptation import Adaptation
 from robot_containment.control.adaptation.parameters import FEASIBILITY, NEAR_NULL
-from robot_containment.kernel.binding import least_squares_step, nonnegative_qp
+from robot_containment.kernel.binding import cut_projection, least_squares_step
 from robot_containment.model.regressor import pseudo_inertia, pseudo_inertia_map
 from robot_containment.model.robot import paper_robot
 
@@ -115,27 +115,35 @@ def test_the_kernels_cuts_are_those_of_numpys_eigenvectors_and_hold_on_the_set(s
 
 
 @settings(max_examples=300, deadline=None, derandomize=True)
-@given(seed=st.integers(0, 2**32 - 1), size=st.integers(2, 40), decades=st.floats(0.0, 8.0))
-def test_the_multipliers_active_set_solves_the_nonnegative_quadratic_program(seed, size, decades):
-    """Oracle: scipy's NNLS on the same problem, and the optimality conditions lam >= 0, w = h - G
-    lam <= 0 where lam = 0 and w = 0 where lam > 0 (to rounding)."""
+@given(seed=st.integers(0, 2**32 - 1), size=st.integers(1, 40), decades=st.floats(0.0, 8.0))
+def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, decades):
+    """x = y + P C^T lam with lam the dual's multipliers. Oracles: scipy's NNLS on the same dual
+    (1/2 lam^T G lam - h^T lam, G = C P C^T, h = d - C y), its optimality conditions (lam >= 0,
+    w = h - G lam <= 0 where lam = 0 and w = 0 where lam > 0, to rounding), and x formed here
+    from lam; its cuts' scales span `decades`."""
     rng = np.random.default_rng(seed)
-    A = rng.normal(size=(size + 3, size)) * 10.0 ** rng.uniform(-decades / 2, decades / 2, size=size)
-    G = A.T @ A + 1e-12 * np.trace(A.T @ A) * np.eye(size)
-    h = rng.normal(size=size) * np.sqrt(np.diag(G))
-    lam = nonnegative_qp(G, h)
-    R = np.linalg.cholesky(G).T
+    p = size + 3
+    Q, _ = np.linalg.qr(rng.normal(size=(p, p)))
+    P = (Q * np.logspace(0, -2, p)) @ Q.T
+    C = rng.normal(size=(size, p)) * 10.0 ** rng.uniform(-decades / 2, decades / 2, size=(size, 1))
+    y = rng.normal(size=p)
+    d = C @ y + rng.normal(size=size) * np.linalg.norm(C, axis=1)
+    x, lam = cut_projection(P, C, d, y)
+    G, h = C @ P @ C.T, d - C @ y
+    G_ridged = G + 1e-14 * np.trace(G) * np.eye(size)
+    R = np.linalg.cholesky(G_ridged).T
     reference, _ = nnls(R, np.linalg.solve(R.T, h), maxiter=100 * size)
 
-    def objective(x):
-        return 0.5 * x @ G @ x - h @ x
+    def objective(z):
+        return 0.5 * z @ G_ridged @ z - h @ z
 
     assert np.all(lam >= 0.0)
     assert objective(lam) <= objective(reference) + 1e-9 * abs(objective(reference))
-    w = (h - G @ lam) / np.sqrt(np.diag(G))  # the gradient per multiplier, scaled
+    w = (h - G_ridged @ lam) / np.sqrt(np.diag(G))  # the gradient per multiplier, scaled
     scale = np.abs(h / np.sqrt(np.diag(G))).max()
     assert np.all(w[lam == 0.0] <= 1e-9 * scale)
     assert np.all(np.abs(w[lam > 0.0]) <= 1e-9 * scale)
+    np.testing.assert_allclose(x, y + P @ C.T @ lam, rtol=1e-10, atol=1e-10 * np.abs(y).max())
 
 
 def test_the_interior_point_and_the_urdf_are_in_the_set_and_a_negative_mass_is_not():

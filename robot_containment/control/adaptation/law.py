@@ -143,6 +143,7 @@ class AdaptiveLaw:
         noise = config.energy_noise or NOISE_FRACTION * moving * float(np.linalg.norm(model.gravity.linear) or 1.0) * \
             max(reach, 0.1)
         self.weight = 1.0 / noise**2 if config.identification else 0.0
+        self.balanced = self.weight > 0 and config.terms == "full"  # whether the energy balance enters the update
         self._filter = math.exp(-ENERGY_FILTER * self.period)
         self.pulls = 0  # projections that needed the fallback pull (`ParameterSet.project`)
         self._feed: np.ndarray | None = None  # the compiled law's friction buffer (`bind`)
@@ -325,13 +326,14 @@ class AdaptiveLaw:
         the trapezoid rule). `applied` [N m] is the torque held from now until the next call."""
         T = self.period
         theta = self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
-        power = self.friction_power(qd)
-        work, friction = 0.0, np.zeros(self.space.size)
-        if self._previous is not None:
-            q0, u0, power0 = self._previous
-            work = float((q - q0) @ u0)
-            friction = 0.5 * T * (power0 + power)
-        self._previous = (np.array(q, dtype=float), np.array(applied, dtype=float), power)
+        work, friction = 0.0, self._A  # unused without the balance
+        if self.balanced:
+            power = self.friction_power(qd)
+            if self._previous is not None:
+                q0, u0, power0 = self._previous
+                work = float((q - q0) @ u0)
+                friction = 0.5 * T * (power0 + power)
+            self._previous = (np.array(q, dtype=float), np.array(applied, dtype=float), power)
         self.settle(theta, q, qd, work, friction)
 
     def settle(self, theta: np.ndarray, q: np.ndarray, qd: np.ndarray, work: float, friction: np.ndarray,
@@ -342,14 +344,15 @@ class AdaptiveLaw:
         forgetting, the projection onto Theta; the model then holds the result, which is returned.
         `interval` [s]: the time since the previous call (default: the control period T)."""
         T = self.period if interval is None else float(interval)
-        decay = self._filter if interval is None else math.exp(-ENERGY_FILTER * T)
-        energy = self.energy_row(q, qd)
-        if self._energy is not None and self.weight > 0 and self.config.terms == "full":
-            self._A = decay * self._A + (energy - self._energy + friction)
-            self._B = decay * self._B + work
-            theta = np.array(theta, dtype=float)
-            least_squares_step(self.gain, theta, self._A, self._B, 1.0 / self.weight)
-        self._energy = energy
+        if self.balanced:
+            decay = self._filter if interval is None else math.exp(-ENERGY_FILTER * T)
+            energy = self.energy_row(q, qd)
+            if self._energy is not None:
+                self._A = decay * self._A + (energy - self._energy + friction)
+                self._B = decay * self._B + work
+                theta = np.array(theta, dtype=float)
+                least_squares_step(self.gain, theta, self._A, self._B, 1.0 / self.weight)
+            self._energy = energy
         if self.config.forgetting > 0:
             self.gain += min(1.0, self.config.forgetting * T) * (self.gain0 - self.gain)
         self.theta, pulled = self.space.project(theta, self.gain, inside=self.theta)

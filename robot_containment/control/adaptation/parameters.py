@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ...kernel.binding import ParameterBounds, nonnegative_qp
+from ...kernel.binding import ParameterBounds, cut_projection
 from ...model.regressor import BODY_PARAMETERS, pseudo_inertia_map
 
 FEASIBILITY = 1e-10  # relative tolerance of the set's constraints
@@ -97,21 +97,6 @@ def body_bounds(model: pin.Model, joint: int, mass_range: tuple[float, float], p
     low = max(mass_range[0], MIN_MASS_FRACTION) * mass
     high = mass_range[1] * mass + payload
     return BodyBounds(joint=joint, length=size, centre=com, radius=radius_factor * size, mass=(low, high))
-
-
-def _multipliers(G: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """argmin over lambda >= 0 of 1/2 lambda^T G lambda - h^T lambda (G = C P C^T, positive
-    semidefinite): the multipliers of the P^-1-metric projection onto {x : C x >= d}, h = d - C y.
-    By the kernel's active set (`kernel.binding.nonnegative_qp`; a tiny ridge, added to G in place,
-    keeps it regular when two cuts are parallel).
-
-    Raises:
-        RuntimeError: The active set did not converge.
-    """
-    if h.size == 1:  # one cut: its multiplier in closed form
-        return np.array([max(float(h[0]) / max(float(G[0, 0]), 1e-300), 0.0)])
-    G.flat[:: h.size + 1] += 1e-14 * max(float(np.trace(G)), 1e-300)  # G is the caller's temporary
-    return nonnegative_qp(G, h)
 
 
 class ParameterSet:
@@ -184,10 +169,10 @@ class ParameterSet:
             if len(bounds) and bool(np.any(C @ y < bounds)):
                 x, C, bounds = self._onto(y, gain, C, bounds)
             for _ in range(PROJECTION_ROUNDS):
-                rows, d = self._violations(x)
-                if not len(d):
+                if not self._bounds.violated(x):
                     self._kept = (C, bounds)
                     return x, False
+                rows, d = self._violations(x)
                 C, bounds = np.vstack([C, rows]), np.concatenate([bounds, d])
                 if len(bounds) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
                     break
@@ -204,16 +189,15 @@ class ParameterSet:
     @staticmethod
     def _onto(y: np.ndarray, gain: np.ndarray, C: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray,
                                                                                             np.ndarray]:
-        """The gain-metric projection of y onto {x : C x >= bounds}, and the cuts that shape it
-        (the others are dropped: each cut alone contains Theta).
+        """The gain-metric projection of y onto {x : C x >= bounds} (`kernel.binding.cut_projection`),
+        and the cuts that shape it (the others are dropped: each cut alone contains Theta).
 
         Raises:
             RuntimeError: The active set did not converge.
         """
-        PC = gain @ C.T
-        lam = _multipliers(C @ PC, bounds - C @ y)
+        x, lam = cut_projection(gain, C, bounds, y)
         active = lam > ACTIVE * lam.max(initial=0.0)
-        return y + PC @ lam, C[active], bounds[active]
+        return x, C[active], bounds[active]
 
     def _pull(self, x: np.ndarray, inside: np.ndarray) -> np.ndarray:
         """The point of the segment from `inside` (strictly inside Theta) to x nearest x that is in
