@@ -439,28 +439,40 @@ PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssiz
        h = bounds - C y. */
     const size_t m = (size_t)(k > 0 ? k : 1);
     work = PyMem_Malloc((p * m + m * m + m + 3 * m + 2 * m * m) * sizeof(double));
-    set = PyMem_Calloc(2 * m, sizeof(int));
+    set = PyMem_Calloc(4 * m, sizeof(int));
     if (work == NULL || set == NULL) {
         PyErr_NoMemory();
         goto done;
     }
     double *PC = work, *G = PC + p * m, *h = G + m * m, *scratch = h + m;  /* PC: p x k, row-major */
+    int *lo = set + 2 * m, *hi = lo + m;  /* each cut's nonzero span [lo, hi) (a body's ten entries or one) */
+    for (Py_ssize_t a = 0; a < k; a++) {
+        int first = 0, last = 0;
+        for (Py_ssize_t j = 0; j < p; j++)
+            if (C[a * p + j] != 0.0) {
+                if (last == 0)
+                    first = (int)j;
+                last = (int)j + 1;
+            }
+        lo[a] = first;
+        hi[a] = last;
+    }
     for (Py_ssize_t i = 0; i < p; i++)
         for (Py_ssize_t a = 0; a < k; a++) {
             double acc = 0.0;
-            for (Py_ssize_t j = 0; j < p; j++)
+            for (int j = lo[a]; j < hi[a]; j++)
                 acc += P[i * p + j] * C[a * p + j];
             PC[i * k + a] = acc;
         }
     double trace = 0.0;
     for (Py_ssize_t a = 0; a < k; a++) {
         double cy = 0.0;
-        for (Py_ssize_t j = 0; j < p; j++)
+        for (int j = lo[a]; j < hi[a]; j++)
             cy += C[a * p + j] * y[j];
         h[a] = bounds[a] - cy;
         for (Py_ssize_t c = 0; c < k; c++) {
             double acc = 0.0;
-            for (Py_ssize_t j = 0; j < p; j++)
+            for (int j = lo[a]; j < hi[a]; j++)
                 acc += C[a * p + j] * PC[j * k + c];
             G[a * k + c] = acc;
         }

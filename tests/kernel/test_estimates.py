@@ -120,12 +120,16 @@ def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, de
     """x = y + P C^T lam with lam the dual's multipliers. Oracles: scipy's NNLS on the same dual
     (1/2 lam^T G lam - h^T lam, G = C P C^T, h = d - C y), its optimality conditions (lam >= 0,
     w = h - G lam <= 0 where lam = 0 and w = 0 where lam > 0, to rounding), and x formed here
-    from lam; its cuts' scales span `decades`."""
+    from lam; its cuts' scales span `decades`, and three cuts are nonzero on a window only."""
     rng = np.random.default_rng(seed)
     p = size + 3
     Q, _ = np.linalg.qr(rng.normal(size=(p, p)))
     P = (Q * np.logspace(0, -2, p)) @ Q.T
     C = rng.normal(size=(size, p)) * 10.0 ** rng.uniform(-decades / 2, decades / 2, size=(size, 1))
+    singles = rng.permutation(p)[:2]  # two cuts of one entry (a joint term's), on different entries
+    windows = [(singles[0], 1), (int(rng.integers(0, p - min(10, p) + 1)), min(10, p)), (singles[1], 1)]
+    for row, (start, width) in zip(C, windows):  # and one of ten (a body's)
+        row[:start], row[start + width:] = 0.0, 0.0
     y = rng.normal(size=p)
     d = C @ y + rng.normal(size=size) * np.linalg.norm(C, axis=1)
     x, lam = cut_projection(P, C, d, y)
