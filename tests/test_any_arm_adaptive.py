@@ -6,7 +6,7 @@ URDF does not know), and viscous friction 0.1 N m s/rad on every joint. The cont
 default one with `adaptation=Adaptation()` (nothing else given), evaluated every 1 ms with the
 torque held in between, tracking the 3 cm circle of `test_any_arm` about its start point.
 Measured on all eleven (`benchmarks/any_arm_table.py --adaptive` prints the README's table, with
-the same runs without adaptation): the RMS of |e| over 10-20 s goes from 70-640 mm to 0.2-11 mm.
+the same runs without adaptation): the RMS of |e| over 10-20 s goes from 70-640 mm to 0.2-12 mm.
 The suite runs three of them (each pair of runs costs 5-20 s): UR5, below 1 mm; the Panda, below
 10 mm and at least 20 times better than without adaptation; and so101, whose first link is excited
 2e7 times less than its last (the adaptation gain's weakest-body floor, without which it diverged
