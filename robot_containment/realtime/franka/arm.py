@@ -91,7 +91,7 @@ class FrankaArm:
         self.address = check_address(address)
         tolerance = validate.positive(pose_tolerance, "pose_tolerance", hint="[m and rad], e.g. 0.005")
         self._library = pylibfranka()
-        self._robot: Any = connect(self.address, realtime)
+        self._robot, self._scheduling = connect(self.address, realtime)
         self._control: Any = None
         self._failed = False
         try:
@@ -240,13 +240,15 @@ class FrankaArm:
             self._failed = True
 
     def close(self) -> None:
-        """End a running motion (`finish`) and release the connection; safe to call twice."""
+        """End a running motion (`finish`), release the connection and set the connecting thread's
+        scheduling back (`scheduling.py`); safe to call twice."""
         try:
             if self._control is not None:
                 self.finish()
         finally:
             self._control = None
             self._robot = None
+            self._scheduling.restore()
 
     def __enter__(self) -> FrankaArm:
         return self

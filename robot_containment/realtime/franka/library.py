@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 from ... import validate
 from ...errors import RobotInterfaceError
+from .scheduling import Scheduling
 
 INSTALL = "pip install 'robot_containment[franka]'"
 """The command that installs the optional dependencies of the Franka backend."""
@@ -113,8 +114,10 @@ def interface_error(address: str, exc: BaseException, during: str) -> RobotInter
     return RobotInterfaceError(f"{where}: {fix}", key="address", value=address, address=address, library_error=text)
 
 
-def connect(address: str, realtime: Realtime = "ignore") -> Any:
-    """A `pylibfranka.Robot` connected to `address`.
+def connect(address: str, realtime: Realtime = "ignore") -> tuple[Any, Scheduling]:
+    """A `pylibfranka.Robot` connected to `address`, and the calling thread's scheduling from
+    before the connection (`scheduling.py`: libfranka raises it to SCHED_FIFO). With "ignore" it
+    is restored at once; with "enforce" the caller restores it when done with the robot.
 
     Args:
         address: The robot's IP address or host name.
@@ -129,7 +132,12 @@ def connect(address: str, realtime: Realtime = "ignore") -> Any:
     mode = validate.choice(realtime, "realtime", REALTIME)
     library = pylibfranka()
     config = library.RealtimeConfig.kIgnore if mode == "ignore" else library.RealtimeConfig.kEnforce
+    before = Scheduling.of_thread()
     try:
-        return library.Robot(address, config)
+        robot = library.Robot(address, config)
     except (RuntimeError, library.FrankaException) as exc:
         raise interface_error(address, exc, "while connecting") from exc
+    finally:
+        if mode == "ignore":
+            before.restore()
+    return robot, before
