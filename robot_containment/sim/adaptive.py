@@ -156,11 +156,13 @@ class AdaptiveMember:
         law.write(theta)
 
     def stage_rate(self, s: int) -> None:
-        """After the law at stage s: the tracking term's rate, the work rate and the friction power."""
+        """After the law at stage s: the tracking term's rate, and the work rate and the friction
+        power when the energy balance enters the update (`AdaptiveLaw.balanced`)."""
         q, qd, tau = self.stage_views
         self._rates[s] = self.law.rate(q, qd, *self.signals)
-        self._work[s] = float(qd @ tau)
-        self._friction[s] = self.law.friction_power(qd)
+        if self.law.balanced:
+            self._work[s] = float(qd @ tau)
+            self._friction[s] = self.law.friction_power(qd)
 
     def finish_step(self) -> None:
         """The end of an integration step: theta and the energy balance's integrals by the tableau's

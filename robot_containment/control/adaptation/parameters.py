@@ -126,10 +126,12 @@ class ParameterSet:
         self._kept = (np.zeros((0, self.size)), np.zeros(0))
 
     # ------------------------------------------------------------------ membership
-    def _violations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The violated constraints as (C, d) with C theta >= d their halfspaces, one row each (no
-        rows: theta is in Theta), formed by the kernel (`ParameterBounds.cuts`, `kernel/estimates.c`)."""
+    def _violations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The violated constraints as (C, d) with C theta >= d their halfspaces, one row each, formed
+        by the kernel (`ParameterBounds.cuts`, `kernel/estimates.c`); None: theta is in Theta."""
         cuts = self._bounds.cuts(theta, NEAR_NULL)
+        if not len(cuts):
+            return None
         rows = np.zeros((len(cuts), self.size))
         used = np.arange(BODY_PARAMETERS) < cuts[:, 1:2]
         which, offset = np.nonzero(used)
@@ -169,10 +171,11 @@ class ParameterSet:
             if len(bounds) and bool(np.any(C @ y < bounds)):
                 x, C, bounds = self._onto(y, gain, C, bounds)
             for _ in range(PROJECTION_ROUNDS):
-                if not self._bounds.violated(x):
+                found = self._violations(x)
+                if found is None:
                     self._kept = (C, bounds)
                     return x, False
-                rows, d = self._violations(x)
+                rows, d = found
                 C, bounds = np.vstack([C, rows]), np.concatenate([bounds, d])
                 if len(bounds) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
                     break
