@@ -27,6 +27,7 @@ import pytest
 from test_any_arm import ARMS, STEP, ArmCase, circle_reference
 
 from robot_containment import Adaptation, Controller, Leader, Robot, Team
+from robot_containment.control.adaptation.law import default_energy_noise
 from robot_containment.sim.loop import simulate
 from robot_containment.sim.plant import PinocchioPlant
 from robot_containment.sim.result import RobotLog
@@ -114,3 +115,21 @@ def test_the_default_adaptation_gain_leaves_a_margin_for_the_loops_delay():
     faster = run_real_arm(case, robot, Adaptation(identification=False, gamma=4.0), duration=10.0, control_delay=3,
                           late=5.0)
     assert faster.rms > 10 * TOLERANCE, faster.rms
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["tiago_no_hand", "baxter"])
+def test_a_trusted_energy_balance_brings_the_hardest_arms_below_a_millimetre(name):
+    """The composite law's least-squares weight is 1 / energy_noise^2. With energy_noise at 0.03 of
+    its default (`default_energy_noise`: a weight about 1100 times the default's, right for this
+    simulator, whose energy balance is exact) the two arms the default leaves farthest from the
+    circle (measured 12.0 and 10.5 mm) track it below 1 mm (measured 0.14 and 0.73 mm; all eleven
+    arms 0.03-0.73 mm, and 0.02-0.72 mm on two more draws of each plant). Not the default: on the
+    simulated FR3 over libfranka, whose balance is not exact, the same weight diverged (README)."""
+    case = ARMS[name]
+    robot = case.load(load_geometry=False)
+    trusted = Adaptation(energy_noise=0.03 * default_energy_noise(robot.model))
+    run = run_real_arm(case, robot, trusted)
+    assert run.rms < TOLERANCE, (name, run.rms)
+    assert run.log.adaptation is not None and run.log.adaptation.inside.all()
+    assert np.all(np.abs(run.log.tau_applied) <= run.log.torque_limit * (1 + 1e-12))

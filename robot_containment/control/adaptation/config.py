@@ -40,7 +40,9 @@ class Adaptation:
             recursive least-squares gain): parameters converge where the tracking term alone
             crawls. False: the gradient law theta_hat_dot = -Gamma Y^T phi alone.
         energy_noise: [J] The expected error of the measured energy balance over a period (sets
-            the least-squares weight 1/energy_noise^2); None: 1e-4 of the arm's m g (reach).
+            the least-squares weight 1/energy_noise^2); None: `law.default_energy_noise`, 1e-4 of
+            the arm's m g (reach), for a real arm's errors. Where the balance is exact (the
+            package's simulator) 0.03 of that tracks far better; on the simulated FR3 it diverged.
         forgetting: [1/s] Rate at which the least-squares gain returns to Gamma (0: never), so that
             estimates keep following a changing payload.
         coulomb_velocity: [rad/s] v_c of the smooth Coulomb term c tanh(qd / v_c) (the package's

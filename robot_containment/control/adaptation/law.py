@@ -88,6 +88,17 @@ class ParameterEstimate:
         return float(self.bodies[joint][0])
 
 
+def default_energy_noise(model: pin.Model) -> float:
+    """The default `Adaptation.energy_noise` [J]: NOISE_FRACTION of m g (reach), m the moving mass,
+    g Pinocchio's gravity (1 where it is zero), the reach the chain's joint offsets plus its
+    farthest frame (0.1 m at the least). The energy balance's least-squares weight is
+    1 / energy_noise^2."""
+    moving = sum(model.inertias[j].mass for j in range(1, model.njoints))
+    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(2, model.njoints))
+    reach += max(float(np.linalg.norm(f.placement.translation)) for f in model.frames if f.parentJoint > 0)
+    return NOISE_FRACTION * moving * float(np.linalg.norm(model.gravity.linear) or 1.0) * max(reach, 0.1)
+
+
 def _metric(length: float) -> np.ndarray:
     """A^-1 W^-1 A^-T: the pi-space gain whose metric is the Frobenius norm of the scaled pseudo-inertia."""
     L = pseudo_inertia_map(length)
@@ -138,10 +149,7 @@ class AdaptiveLaw:
         self.space = ParameterSet(bodies, np.concatenate(upper) if upper else np.zeros(0))
         self.nominal = self.theta_of(model, np.zeros(n), np.zeros(n))
         self.gain0 = self._sized_gain(config, robot, sigma, M, q_reference)
-        reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(2, model.njoints))
-        reach += max(float(np.linalg.norm(f.placement.translation)) for f in model.frames if f.parentJoint > 0)
-        noise = config.energy_noise or NOISE_FRACTION * moving * float(np.linalg.norm(model.gravity.linear) or 1.0) * \
-            max(reach, 0.1)
+        noise = config.energy_noise or default_energy_noise(model)
         self.weight = 1.0 / noise**2 if config.identification else 0.0
         self.balanced = self.weight > 0 and config.terms == "full"  # whether the energy balance enters the update
         self._filter = math.exp(-ENERGY_FILTER * self.period)
