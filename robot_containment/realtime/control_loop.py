@@ -35,7 +35,9 @@ assume). `loop.stop()` (e.g. from another thread or from the user's functions) e
 after the current cycle.
 
 Targets (targets.py): a `Controller` with `reference=`, a team-like object with
-`compute_torques(t, states)`, or any `LoopTarget`.
+`compute_torques(t, states)`, or any `LoopTarget`. An adaptive controller's energy balance
+(`control/adaptation/law.py`) starts with the run and is given the torque sent (shaped, or the
+watchdog's), not the one computed.
 
 Warm up before `run()`: the first `Controller.compute` loads the compiled law (tens to hundreds
 of milliseconds), which would make the first cycle late and skip the deadlines after it; call
@@ -152,6 +154,9 @@ class ControlLoop:
         limit = self._cycle_limit(duration, cycles)
         self._stop_requested = False
         self.guard.reset()
+        for controller in self.guard.controllers:  # a warm-up's torque was never applied
+            if controller is not None and controller.adaptive is not None:
+                controller.adaptive.restart()
         log = LoopLog(rate_hz=self.rate_hz, watchdog=self.watchdog, late_after=self.late_after)
         self.log = log
         recorder = Recorder(min(limit, MAX_PREALLOCATED) if limit is not None else 4096)
@@ -206,6 +211,9 @@ class ControlLoop:
             self._store_computed(torques)
             late = guard.is_late(ready - deadline)
             sent = guard.torques(k, self._computed, late)
+            for controller, torque in zip(guard.controllers, sent):  # the adaptive laws' balance: what is sent
+                if controller is not None and controller.adaptive is not None:
+                    controller.adaptive.held(torque)
             copies = [s.copy() for s in sent]
             self.send_torque(copies[0] if single else copies)
             done = clock()

@@ -2,6 +2,7 @@
 deadlines, Ctrl-C and exceptions sending zero torque, controller and team targets, shaping."""
 
 import math
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -316,3 +317,57 @@ def test_controller_target_sends_its_applied_torque_on_a_sampled_plant():
         result = simulate(team, 2.0, 2e-3, control_period=2e-3)
         np.testing.assert_allclose(log.q[0], result.robots[0].q[:1000], rtol=0, atol=1e-10)
         np.testing.assert_allclose(log.tau_sent[0], result.robots[0].tau_applied[:1000], rtol=0, atol=1e-9)
+
+
+def test_an_adaptive_controllers_energy_balance_hears_the_torque_the_loop_sent():
+    """The loop's rate limiter changes the torque sent from the one computed (for the first tens of
+    milliseconds, while the command ramps up from zero), and the adaptive law's energy balance must
+    do the work of the torque sent (`AdaptiveLaw.held`): the loop's closed loop is then the package's
+    sample-and-hold simulation with the same limiter, whose engine updates the estimates with the
+    shaped torque. Told the computed torque instead, the estimates, and with them the motion, go
+    elsewhere (checked: joints up to 1.2 rad apart within the second)."""
+    from robot_containment.control.adaptation import Adaptation
+
+    robot = paper_robot("sim_leader_1")
+    reference = Harmonic.ellipse([-0.5, 0.6], [0.15, 0.1])
+    q0 = np.array([np.pi / 7, np.pi / 7, -np.pi / 7])
+
+    def make(**options):
+        return Controller(paper_robot("sim_leader_1"), torque_limit=20.0, subtask=JointCombinationCost(3),
+                          adaptation=Adaptation(), control_period=2e-3, **options)
+
+    limiter = lambda: TorqueRateLimiter(np.full(3, 20.0), 200.0)
+    ctrl = make()
+    clock = FakeClock()
+    model, data = robot.model, robot.model.createData()
+    state = {"x": np.concatenate([q0, np.zeros(3)]), "tau": np.zeros(3), "t": None}
+
+    def f(x, tau):
+        return np.concatenate([x[3:], pin.aba(model, data, x[:3], x[3:], tau)])
+
+    def read_state():
+        now = clock.clock()
+        if state["t"] is not None:
+            h, x, tau = now - state["t"], state["x"], state["tau"]
+            k1 = f(x, tau)
+            k2 = f(x + h / 2 * k1, tau)
+            k3 = f(x + h / 2 * k2, tau)
+            k4 = f(x + h * k3, tau)
+            state["x"] = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        state["t"] = now
+        return state["x"][:3].copy(), state["x"][3:].copy()
+
+    def send_torque(tau):
+        state["tau"] = tau
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the paper arm's start guards (`paper_start_guards`), not checked here
+        loop = ControlLoop(ctrl, read_state, send_torque, 500.0, reference=reference, shaping=limiter(),
+                           clock=clock.clock, sleep=clock.sleep)
+        log = loop.run(duration=1.0)
+        team = Team([Leader("L", make(shaping=limiter()), q0, reference=reference)])
+        result = simulate(team, 1.0, 2e-3, control_period=2e-3)
+    simulated = result.robots[0]
+    assert np.max(np.abs(log.tau_sent[0][:20] - log.tau_computed[0][:20])) > 1.0  # the limiter acts
+    np.testing.assert_allclose(log.q[0], simulated.q[:500], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(ctrl.parameters.theta, simulated.adaptation.theta[499], rtol=0, atol=1e-10)

@@ -344,6 +344,15 @@ class AdaptiveLaw:
             self._previous = (np.array(q, dtype=float), np.array(applied, dtype=float), power)
         self.settle(theta, q, qd, work, friction)
 
+    def held(self, applied: np.ndarray) -> None:
+        """The torque [N m] actually held since the last `update`, in place of the `applied` it was
+        given (a robot's rate limit, a shaper or a late cycle changed it): the energy balance's next
+        interval does its work (q - q_prev)^T u with this u (`controller.adaptive.held(u)`; the
+        real-time loops call it). Nothing without the balance, or before the first update of a run."""
+        if self._previous is not None:
+            q0, _, power0 = self._previous
+            self._previous = (q0, np.array(applied, dtype=float), power0)
+
     def settle(self, theta: np.ndarray, q: np.ndarray, qd: np.ndarray, work: float, friction: np.ndarray,
                interval: float | None = None) -> np.ndarray:
         """The end of a period (or of an integration step) at the state (q, qd): the least-squares

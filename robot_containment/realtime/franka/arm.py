@@ -211,6 +211,13 @@ class FrankaArm:
         """The command the robot applied last, as its state reports it (tau_J_d) [N m]."""
         return np.asarray(self.state.tau_J_d, dtype=float)
 
+    @property
+    def applied_torque(self) -> np.ndarray:
+        """[N m] The total joint torque the robot applied over the last period, as its last state
+        reports it: the command it applied (tau_J_d) plus the gravity that command was sent without
+        (the robot adds its own)."""
+        return self._applied() + self.command.gravity
+
     def finish(self) -> int:
         """End the motion: ramp to zero added torque at the rate limit, then zero with motion_finished
         (`finish_motions` for this arm alone).

@@ -19,6 +19,12 @@ the target is evaluated once on the last states read (t = 0), so that the compil
 team's evaluation are loaded before the robots wait for commands (`warm_up=False` skips that for
 a target with memory, e.g. a filter, that must not see the extra call).
 
+An adaptive controller's energy balance (`control/adaptation/law.py`) starts with the motions
+(the warm-up's torque is never applied), and each cycle it is given the torque the robot reports
+it applied over the period before (`FrankaArm.applied_torque`: its tau_J_d plus the gravity the
+command was sent without) in place of the one computed: the rate limit, the robot's clipping and
+a command the robot missed make them differ.
+
 A row of the log is a cycle whose commands were all sent (a late cycle's row has no command).
 Ending the run (the log is kept in every case, as `loop.log` and in `log_path` when given):
 
@@ -83,6 +89,7 @@ class FrankaLoop:
             raise ConfigurationError(f"the arms' addresses {addresses} repeat; give each robot once", key="arms",
                                      value=addresses)
         self.target: LoopTarget = as_loop_target(target, reference, [a.dof for a in self.arms])
+        self._controllers = self.target.controllers()  # told what was applied (module docstring)
         dofs = [a.dof for a in self.arms]
         if self.target.dofs != dofs:
             raise ConfigurationError(f"the target drives robots of {self.target.dofs} joints and the arms have {dofs}; "
@@ -125,6 +132,9 @@ class FrankaLoop:
                 self.target.compute_torques(0.0, [a.read() for a in self.arms])
             for arm in self.arms:
                 arm.start()
+            for controller in self._controllers:  # the warm-up's torque was never applied
+                if controller is not None and controller.adaptive is not None:
+                    controller.adaptive.restart()
             log.stop_reason = self._cycles(limit_t, limit_k, recorder)
         except KeyboardInterrupt:
             log.stop_reason = "KeyboardInterrupt"
@@ -172,6 +182,9 @@ class FrankaLoop:
                 torques = [np.full(arm.dof, np.nan) for arm in arms]
                 ready = done = wake
             else:
+                for arm, controller in zip(arms, self._controllers):  # what the robot applied since
+                    if controller is not None and controller.adaptive is not None and k > 0:
+                        controller.adaptive.held(arm.applied_torque)
                 torques = self._checked(target.compute_torques(t, states))
                 ready = clock()
                 for arm, tau in zip(arms, torques):

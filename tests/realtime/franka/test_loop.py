@@ -124,7 +124,9 @@ def test_a_torque_jump_reaches_the_robot_at_1000_Nm_per_s(simulated_arm):
     assert np.all(steps <= RATE * dt + 1e-4)  # float32 on the wire
     arrived = np.flatnonzero(np.all(np.abs(received - jump) < 1e-4, axis=1))
     first = np.flatnonzero(log.t >= 0.04)[0]
-    assert arrived.size and arrived[0] - first <= int(np.ceil(np.max(np.abs(jump)) / (RATE * 0.001))) + 1
+    # a state in which the robot still held the command before (it had missed ours) delays the arrival by one
+    missed = int(np.sum(np.all(np.diff(received[first : arrived[0] + 1], axis=0) == 0, axis=1))) if arrived.size else 0
+    assert arrived.size and arrived[0] - first <= int(np.ceil(np.max(np.abs(jump)) / (RATE * 0.001))) + 1 + missed
     assert np.max(steps) > 0.9 * RATE * 0.001  # the ramp runs at the limit, not slower
 
 
@@ -208,3 +210,35 @@ def test_connection_errors_are_one_line_naming_the_address_and_the_fix():
     assert "\n" not in text and text.startswith("robot at 127.0.0.250: nothing accepts") and "franka-sim" in text
     with pytest.raises(RobotInterfaceError, match=r"robot at no-such-robot.invalid: the address does not resolve"):
         FrankaArm("no-such-robot.invalid")
+
+
+def test_an_adaptive_controllers_energy_balance_does_the_work_of_the_torque_the_robot_applied(simulated_arm):
+    """Over libfranka the torque the robot applies is not the one computed: the command is rate
+    limited from the robot's own hold, and the robot adds its own gravity. The adaptive law's energy
+    balance starts with the motion and, each period, does the work (q_k - q_k-1)^T u of the torque
+    the robot reports it applied (`FrankaArm.applied_torque`: its tau_J_d plus the gravity taken off
+    the command): its filtered sum B is recomputed here from the log (the computed torques would
+    give one 0.26 % off over these 0.4 s; the test fails when the loop does not pass them on)."""
+    from robot_containment import Adaptation
+    from robot_containment.control.adaptation.law import ENERGY_FILTER
+
+    with FrankaArm(simulated_arm.addresses[0], **FULL_MODEL) as arm:
+        q0, _ = arm.read()
+        controller = Controller(arm.robot, adaptation=Adaptation(friction="viscous+coulomb"))
+        circle = Harmonic(arm.robot.task_position(q0), [0.03, 0.03, 0.0], 1.0, [np.pi / 2, 0.0, 0.0])
+        log = FrankaLoop(controller, arm, reference=circle, late_after=LATE).run(cycles=400)
+    assert log.cycles == 400
+    decay = np.exp(-ENERGY_FILTER * controller.control_period)
+    q = log.q[0]
+
+    def filtered(torques):
+        B = 0.0
+        for k in range(1, len(q)):
+            B = decay * B + float((q[k] - q[k - 1]) @ torques(k))
+        return B
+
+    applied = filtered(lambda k: log.tau_J_d[0][k] + log.gravity[0][k - 1])
+    computed = filtered(lambda k: log.tau_computed[0][k - 1])
+    law = controller.adaptive
+    assert law._B == pytest.approx(applied, rel=1e-9, abs=1e-12)
+    assert abs(computed - applied) > 1e-4 * abs(applied), (computed, applied)
