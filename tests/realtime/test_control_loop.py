@@ -75,6 +75,37 @@ class StubRobots:
         self.sent.append([np.array(t) for t in torques])
 
 
+class SteppedArm:
+    """A paper arm stepped inside `read_state` (one RK4 step on ABA over the time since the last
+    read, the torque sent held over it); `reads` and `sent` keep what passed."""
+
+    def __init__(self, robot, clock, x0):
+        self.model, self.data, self.clock = robot.model, robot.model.createData(), clock
+        self.x, self.tau, self.t = np.array(x0, dtype=float), np.zeros(robot.dof), None
+        self.reads, self.sent = [], []
+
+    def _f(self, x, tau):
+        n = self.model.nv
+        return np.concatenate([x[n:], pin.aba(self.model, self.data, x[:n], x[n:], tau)])
+
+    def read_state(self):
+        now, n = self.clock.clock(), self.model.nv
+        if self.t is not None:
+            h, x, tau = now - self.t, self.x, self.tau
+            k1 = self._f(x, tau)
+            k2 = self._f(x + h / 2 * k1, tau)
+            k3 = self._f(x + h / 2 * k2, tau)
+            k4 = self._f(x + h * k3, tau)
+            self.x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.t = now
+        self.reads.append(self.x.copy())
+        return self.x[:n].copy(), self.x[n:].copy()
+
+    def send_torque(self, tau):
+        self.tau = tau
+        self.sent.append(tau)
+
+
 def make_loop(costs=None, watchdog="hold", interrupt_at=None, fail_at=None, **kwargs):
     clock = FakeClock()
     robots = StubRobots(interrupt_at)
@@ -278,33 +309,11 @@ def test_controller_target_sends_its_applied_torque_on_a_sampled_plant():
     make = lambda: Controller(paper_robot("sim_leader_1"), torque_limit=20.0, subtask=JointCombinationCost(3))
     ctrl, oracle = make(), make()
     clock = FakeClock()
-    model, data = robot.model, robot.model.createData()
-    state = {"x": np.array([np.pi / 7, np.pi / 7, -np.pi / 7, 0.0, 0.0, 0.0]), "tau": np.zeros(3), "t": None}
-    reads, sent = [], []
-
-    def f(x, tau):
-        return np.concatenate([x[3:], pin.aba(model, data, x[:3], x[3:], tau)])
-
-    def read_state():
-        now = clock.clock()
-        if state["t"] is not None:
-            h = now - state["t"]
-            x, tau = state["x"], state["tau"]
-            k1 = f(x, tau)
-            k2 = f(x + h / 2 * k1, tau)
-            k3 = f(x + h / 2 * k2, tau)
-            k4 = f(x + h * k3, tau)
-            state["x"] = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        state["t"] = now
-        reads.append(state["x"].copy())
-        return state["x"][:3].copy(), state["x"][3:].copy()
-
-    def send_torque(tau):
-        state["tau"] = tau
-        sent.append(tau)
-
+    arm = SteppedArm(robot, clock, [np.pi / 7, np.pi / 7, -np.pi / 7, 0.0, 0.0, 0.0])
+    reads, sent = arm.reads, arm.sent
     with paper_start_guards():
-        loop = ControlLoop(ctrl, read_state, send_torque, 500.0, reference=reference, clock=clock.clock, sleep=clock.sleep)
+        loop = ControlLoop(ctrl, arm.read_state, arm.send_torque, 500.0, reference=reference, clock=clock.clock,
+                           sleep=clock.sleep)
         log = loop.run(duration=2.0)
         assert log.cycles == 1000 and len(sent) == 1001
         for k in (0, 1, 10, 500, 999):
@@ -339,30 +348,11 @@ def test_an_adaptive_controllers_energy_balance_hears_the_torque_the_loop_sent()
     limiter = lambda: TorqueRateLimiter(np.full(3, 20.0), 200.0)
     ctrl = make()
     clock = FakeClock()
-    model, data = robot.model, robot.model.createData()
-    state = {"x": np.concatenate([q0, np.zeros(3)]), "tau": np.zeros(3), "t": None}
-
-    def f(x, tau):
-        return np.concatenate([x[3:], pin.aba(model, data, x[:3], x[3:], tau)])
-
-    def read_state():
-        now = clock.clock()
-        if state["t"] is not None:
-            h, x, tau = now - state["t"], state["x"], state["tau"]
-            k1 = f(x, tau)
-            k2 = f(x + h / 2 * k1, tau)
-            k3 = f(x + h / 2 * k2, tau)
-            k4 = f(x + h * k3, tau)
-            state["x"] = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        state["t"] = now
-        return state["x"][:3].copy(), state["x"][3:].copy()
-
-    def send_torque(tau):
-        state["tau"] = tau
+    arm = SteppedArm(robot, clock, np.concatenate([q0, np.zeros(3)]))
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the paper arm's start guards (`paper_start_guards`), not checked here
-        loop = ControlLoop(ctrl, read_state, send_torque, 500.0, reference=reference, shaping=limiter(),
+        loop = ControlLoop(ctrl, arm.read_state, arm.send_torque, 500.0, reference=reference, shaping=limiter(),
                            clock=clock.clock, sleep=clock.sleep)
         log = loop.run(duration=1.0)
         team = Team([Leader("L", make(shaping=limiter()), q0, reference=reference)])
