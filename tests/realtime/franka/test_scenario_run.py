@@ -74,7 +74,9 @@ def test_the_shipped_team_runs_on_simulated_fr3s_and_writes_what_they_measured(t
     with np.load(out / "trajectory.npz") as saved:
         trajectory = dict(saved)
     np.testing.assert_array_equal(trajectory["t"], log.t)  # every cycle, on the robots' clock
-    assert log.t[-1] >= 2.0 - 0.002
+    # completed: the first state at 2 s or later ended the run, less than late_after after the last one logged
+    # (states the robot went on without a command of ours make that gap more than one period)
+    assert log.t[-1] >= 2.0 - log.late_after / log.rate_hz
     X = {}
     for i, (name, base) in enumerate(BASES.items()):
         np.testing.assert_array_equal(trajectory[f"{name}_q"], log.q[i])  # what libfranka measured
