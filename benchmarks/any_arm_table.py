@@ -19,8 +19,9 @@ masses +-30 %, a payload of 20 % of the moving mass at the task frame, viscous f
 N m s/rad; 20 s): the RMS of |e| over 10-20 s without adaptation, with `Adaptation()` (the
 composite law, whose energy-balance identification the paper's scenarios need) and with
 `Adaptation(identification=False)` (the gradient law alone) and with the energy balance trusted
-(`energy_noise` = TRUSTED_BALANCE times the default, `control.adaptation.law.default_energy_noise`:
-a least-squares weight about 1100 times the default's, for a balance as exact as this simulator's);
+(`trusted_balance` of the test module: `energy_noise` = TRUSTED_BALANCE times the default,
+`control.adaptation.law.default_energy_noise`, a least-squares weight about 1100 times the
+default's, for a balance as exact as this simulator's);
 for the default law the largest |tau| over B, the projection's pulls and whether every estimate
 stayed in the parameter set.
 """
@@ -39,7 +40,6 @@ from typing import Any
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
-TRUSTED_BALANCE = 0.03  # energy_noise of the trusted-balance column, in units of the default (module docstring)
 
 
 def acceptance_module(name: str = "test_any_arm") -> ModuleType:
@@ -107,14 +107,13 @@ def measure(module: ModuleType, name: str) -> dict[str, Any]:
 def measure_adaptive(module: ModuleType, name: str) -> str:
     """One arm's row of the --adaptive table (module docstring), as Markdown."""
     from robot_containment import Adaptation
-    from robot_containment.control.adaptation.law import default_energy_noise
 
     case = module.ARMS[name]
     robot = case.load(load_geometry=False)
     plain = module.run_real_arm(case, robot, None)
     adaptive = module.run_real_arm(case, robot, Adaptation())
     gradient = module.run_real_arm(case, robot, Adaptation(identification=False))
-    trusted = module.run_real_arm(case, robot, Adaptation(energy_noise=TRUSTED_BALANCE * default_energy_noise(robot.model)))
+    trusted = module.run_real_arm(case, robot, module.trusted_balance(robot))
     peak = float(np.max(np.abs(adaptive.log.tau_applied) / adaptive.log.torque_limit))
     return (f"| {name} | {robot.dof} | {plain.rms * 1e3:.3g} | {adaptive.rms * 1e3:.3g} | {gradient.rms * 1e3:.3g} | "
             f"{trusted.rms * 1e3:.3g} | {peak:.2f} | {adaptive.log.adaptation.pulls} | "
@@ -148,7 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         adaptive = acceptance_module("test_any_arm_adaptive")
         print("| arm | dof | RMS \\|e\\| over 10-20 s, no adaptation [mm] | with `Adaptation()` [mm] | with "
               "`Adaptation(identification=False)` [mm] | with the balance trusted (`energy_noise` x "
-              f"{TRUSTED_BALANCE:g}) [mm] | max \\|tau\\| / B | projection pulls | estimates in the set |")
+              f"{adaptive.TRUSTED_BALANCE:g}) [mm] | max \\|tau\\| / B | projection pulls | estimates in the set |")
         print("|---|---|---|---|---|---|---|---|---|")
         for name in args.arms:
             with warnings.catch_warnings():

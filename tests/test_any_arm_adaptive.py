@@ -38,6 +38,13 @@ MASS_SPREAD = 0.3  # masses and inertias x [1 - spread, 1 + spread]
 PAYLOAD = 0.2  # of the moving mass, at the task frame
 VISCOUS = 0.1  # [N m s/rad]
 TOLERANCE = 1e-3  # [m] RMS of |e| over the last LATE seconds
+TRUSTED_BALANCE = 0.03  # energy_noise in units of its default: a balance as exact as this simulator's
+
+
+def trusted_balance(robot: Robot) -> Adaptation:
+    """`Adaptation()` with the energy balance weighed as exact: energy_noise TRUSTED_BALANCE times
+    its default (`default_energy_noise`), a least-squares weight about 1100 times the default's."""
+    return Adaptation(energy_noise=TRUSTED_BALANCE * default_energy_noise(robot.model))
 
 
 def real_arm(robot: Robot, seed: int) -> PinocchioPlant:
@@ -128,8 +135,7 @@ def test_a_trusted_energy_balance_brings_the_hardest_arms_below_a_millimetre(nam
     simulated FR3 over libfranka, whose balance is not exact, the same weight diverged (README)."""
     case = ARMS[name]
     robot = case.load(load_geometry=False)
-    trusted = Adaptation(energy_noise=0.03 * default_energy_noise(robot.model))
-    run = run_real_arm(case, robot, trusted)
+    run = run_real_arm(case, robot, trusted_balance(robot))
     assert run.rms < TOLERANCE, (name, run.rms)
     assert run.log.adaptation is not None and run.log.adaptation.inside.all()
     assert np.all(np.abs(run.log.tau_applied) <= run.log.torque_limit * (1 + 1e-12))

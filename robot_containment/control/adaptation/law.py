@@ -334,7 +334,7 @@ class AdaptiveLaw:
         the trapezoid rule). `applied` [N m] is the torque held from now until the next call."""
         T = self.period
         theta = self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
-        work, friction = 0.0, self._A  # unused without the balance
+        work, friction = 0.0, self._A  # unused: settle forms no interval without the balance or before a run's first update
         if self.balanced:
             power = self.friction_power(qd)
             if self._previous is not None:
