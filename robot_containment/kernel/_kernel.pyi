@@ -42,10 +42,15 @@ def parameter_cuts(bodies: int, joints: int, tolerance: float, near_null: float,
                    spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray, cuts: np.ndarray, /) -> int:
     """The number of halfspaces written into `cuts`, one per constraint theta violates (see estimates.c)."""
 
-def cut_projection(gain: np.ndarray, C: np.ndarray, bounds: np.ndarray, y: np.ndarray, x: np.ndarray, lam: np.ndarray,
-                   /) -> bool:
-    """The gain-metric projection of y onto {x : C x >= bounds} into `x`, its multipliers into `lam`;
-    whether the active set converged (see estimates.c)."""
+def cut_projection(gain: np.ndarray, cuts: np.ndarray, y: np.ndarray, x: np.ndarray, lam: np.ndarray, /) -> bool:
+    """The gain-metric projection of y onto the cuts (rows of CUT_WIDTH) into `x`, its multipliers
+    into `lam`; whether the active set converged (see projection.c)."""
+
+def parameter_projection(bodies: int, joints: int, tolerance: float, near_null: float, active: float, rounds: int,
+                         y: np.ndarray, maps: np.ndarray, spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray,
+                         x: np.ndarray, gain: np.ndarray, kept: np.ndarray, count: int, /) -> int:
+    """The projection of y onto the parameter set by cutting planes into `x`, from and into the
+    `count` cuts of `kept`: the cuts kept when x is in the set, else -1 (see projection.c)."""
 
 def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float, /) -> None:
     """One recursive least-squares step of row . theta = target, on gain and theta in place."""

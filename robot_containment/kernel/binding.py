@@ -1,9 +1,10 @@
 """The one binding between Python objects and the compiled kernel (`_kernel`, built from the C
 files of this folder; `kernel.h` lists them).
 
-Only this module hands buffers to the kernel, and only it knows the keys of the specs the C code
-reads: the task map's (`task_map_spec`), the law's (`LawBinding`) and the team integrator's
-(`stepper`, with its `StepperMember` and the integrator's tableau). It reads the public
+Only this module hands buffers to the kernel (and `estimates.py`, for the adaptive law's
+estimates), and only it knows the keys of the specs the C code reads: the task map's
+(`task_map_spec`), the law's (`LawBinding`) and the team integrator's (`stepper`, with its
+`StepperMember` and the integrator's tableau). It reads the public
 attributes of the objects it binds (`TaskGeometry`, `Tableau`), so it imports nothing of the
 package above it.
 
@@ -62,7 +63,7 @@ ACCELERATIONS: dict[str, int] = {  # a follower's neighbours' task accelerations
 DIVERGED: float = _kernel.DIVERGED  # [rad, rad/s, J] a state entry this large means the integration diverged
 CYCLE_MIN_STEP: float = _kernel.CYCLE_MIN_STEP  # a cycle's Newton line search stalls below this step fraction
 MAX_STAGES = _kernel.MAX_STAGES  # stages of an explicit Runge-Kutta tableau
-CUT_WIDTH = _kernel.CUT_WIDTH  # a row of `ParameterBounds.cuts`
+CUT_WIDTH = _kernel.CUT_WIDTH  # a row of `estimates.ParameterBounds.cuts`
 CUTS_PER_BODY = _kernel.CUTS_PER_BODY  # the most cuts per body
 MAX_FRAMES = _kernel.MAX_FRAMES  # task frames of one robot
 MAX_TASK = _kernel.MAX_TASK  # task rows of one robot
@@ -425,66 +426,3 @@ def stepper(members: Sequence[StepperMember], integrator: Tableau, blocks: Seque
         "storage_offset": int(storage_offset), "dt": float(dt), "coulomb_velocity": float(coulomb_velocity),
         "x": x, "xs": xs, "k": k, "blocks": tuple((tuple(b), bool(cyclic)) for b, cyclic in blocks),
     })
-
-
-# ------------------------------------------------------------------ the adaptive law's estimates
-class ParameterBounds:
-    """A parameter set's arrays (`control/adaptation/parameters.py`), which the kernel tests theta
-    against (`estimates.c`).
-
-    Args:
-        maps: (K, 16, 10) vec(J_b) = L_b pi_b per body.
-        spheres: (K, 10) the rows with tr(Q_b J_b) = spheres_b . pi_b.
-        masses: (K, 2) the mass bounds (low, high) [kg].
-        upper: The joint terms' upper bounds (their lower bounds are 0).
-        tolerance: The constraints' relative tolerance.
-    """
-
-    def __init__(self, maps: np.ndarray, spheres: np.ndarray, masses: np.ndarray, upper: np.ndarray,
-                 tolerance: float) -> None:
-        self._maps, self._spheres, self._masses, self._upper = (np.ascontiguousarray(a, dtype=float)
-                                                                 for a in (maps, spheres, masses, upper))
-        self._tolerance = float(tolerance)
-        self._found = np.zeros(5 * len(masses) + 2 * len(upper))  # what `violated` finds (estimates.c); the
-        # halfspaces come from `cuts`
-        self._cuts = np.zeros((CUTS_PER_BODY * len(masses) + len(upper), CUT_WIDTH))
-
-    def violated(self, theta: np.ndarray) -> int:
-        """How many constraints theta (a contiguous float64 vector) violates: 0 when it is in the set."""
-        return _kernel.parameter_check(len(self._masses), len(self._upper), self._tolerance, theta, self._maps,
-                                       self._spheres, self._masses, self._upper, self._found)
-
-    def cuts(self, theta: np.ndarray, near_null: float) -> np.ndarray:
-        """The halfspaces c . theta >= d of the constraints theta (a contiguous float64 vector)
-        violates, one row each (none: theta is in the set): the index of c's first entry in theta,
-        its width (10 for a body, 1 for a joint term), d, and c (zero-padded to 10). A body whose
-        pseudo-inertia J_b is not positive semidefinite is cut at v^T J_b v >= 0 for every
-        eigenvector v of an eigenvalue below near_null times its largest, and for the sums and
-        differences of their pairs (over sqrt 2). A view, overwritten by the next call."""
-        count = _kernel.parameter_cuts(len(self._masses), len(self._upper), self._tolerance, float(near_null), theta,
-                                       self._maps, self._spheres, self._masses, self._upper, self._cuts)
-        return self._cuts[:count]
-
-
-def cut_projection(gain: np.ndarray, C: np.ndarray, bounds: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The projection x of y onto {x : C x >= bounds} in the metric gain^-1 (gain (p, p) positive
-    definite, C (k, p)), and its multipliers lam >= 0: x = y + gain C^T lam, lam the argmin over
-    lam >= 0 of 1/2 lam^T G lam - h^T lam, G = C gain C^T (with a ridge of 1e-14 tr G), h = bounds -
-    C y, by Lawson and Hanson's active set (`estimates.c`).
-
-    Raises:
-        RuntimeError: The active set did not converge, or a passive block of G is not positive definite.
-    """
-    x, lam = np.zeros(len(y)), np.zeros(len(bounds))
-    if not _kernel.cut_projection(np.ascontiguousarray(gain, dtype=float), np.ascontiguousarray(C, dtype=float),
-                                  np.ascontiguousarray(bounds, dtype=float), np.ascontiguousarray(y, dtype=float),
-                                  x, lam):
-        raise RuntimeError("cut_projection: the active set did not converge")
-    return x, lam
-
-
-def least_squares_step(gain: np.ndarray, theta: np.ndarray, row: np.ndarray, target: float, noise: float) -> None:
-    """The recursive least-squares step of row . theta = target with error variance `noise`, in
-    place: k = P row / (noise + row^T P row), theta -= k (row . theta - target), P -= k (P row)^T
-    (gain P (p, p) and theta contiguous float64)."""
-    _kernel.least_squares_step(gain, theta, np.ascontiguousarray(row, dtype=float), float(target), float(noise))

@@ -1,5 +1,6 @@
 /* The adaptive law's arithmetic on its estimates (control/adaptation/): the membership test of the
-   parameter set Theta and the least-squares step of the energy balance, in place.
+   parameter set Theta, its cuts, and the least-squares step of the energy balance, in place (the
+   projection onto Theta is projection.c).
 
    theta = [pi_1 .. pi_K, joint terms], ten parameters per body (model/regressor.py); row-major
    work arrays: maps (K, 16, 10) with vec(J_b) = L_b pi_b, spheres (K, 10) with tr(Q_b J_b) =
@@ -127,8 +128,8 @@ static void psd_cut(double *cuts, long *count, long k, const double *Lb, const d
 
 /* The sizes K (bodies), joint terms and the relative tolerance of a call with `expected`
    arguments (`usage` names them); 0, or -1 with an exception set. */
-static int parameter_sizes(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected, const char *usage, long *K,
-                           long *nj, double *F)
+int parameter_sizes(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected, const char *usage, long *K,
+                    long *nj, double *F)
 {
     if (nargs != expected) {
         PyErr_Format(PyExc_TypeError, "%s takes %zd arguments", usage, expected);
@@ -148,8 +149,7 @@ static int parameter_sizes(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t e
 
 /* theta, maps, spheres, masses, upper and the writable output (`last` doubles, named `last_name`)
    from `arrays`; 0, or -1 with an exception set (the caller releases every buffer). */
-static int parameter_buffers(PyObject *const *arrays, long K, long nj, Py_ssize_t last, const char *last_name,
-                             Buffer b[6])
+int parameter_buffers(PyObject *const *arrays, long K, long nj, Py_ssize_t last, const char *last_name, Buffer b[6])
 {
     const Py_ssize_t counts[6] = {BODY_PARAMETERS * K + nj, 16 * BODY_PARAMETERS * K, BODY_PARAMETERS * K, 2 * K, nj,
                                   last};
@@ -160,23 +160,13 @@ static int parameter_buffers(PyObject *const *arrays, long K, long nj, Py_ssize_
     return 0;
 }
 
-PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+/* The cuts of the constraints theta violates into `cuts` (rows of CUT_WIDTH, at most
+   CUTS_PER_BODY per body and one per joint term); their number. */
+long parameter_cuts_of(const ParameterArrays *set, const double *theta, double near_null, double *cuts)
 {
-    long K, nj;
-    double F;
-    if (parameter_sizes(args, nargs, 10, "parameter_cuts(bodies, joints, tolerance, near_null, theta, maps, spheres, "
-                                         "masses, upper, cuts)", &K, &nj, &F) < 0)
-        return NULL;
-    const double near = PyFloat_AsDouble(args[3]);
-    if (PyErr_Occurred())
-        return NULL;
-    Buffer b[6] = {0};
-    PyObject *result = NULL;
-    if (parameter_buffers(args + 4, K, nj, CUT_WIDTH * (CUTS_PER_BODY * K + nj), "cuts", b) < 0)
-        goto done;
-    const double *theta = PTR(b[0]), *maps = PTR(b[1]), *spheres = PTR(b[2]), *masses = PTR(b[3]), *upper = PTR(b[4]);
-    double *cuts = PTR(b[5]);
     long count = 0;
+    const long K = set->K, nj = set->nj;
+    const double F = set->F, *maps = set->maps, *spheres = set->spheres, *masses = set->masses, *upper = set->upper;
     const double unit[BODY_PARAMETERS] = {1.0}, minus[BODY_PARAMETERS] = {-1.0};
     for (long k = 0; k < K; k++) {
         const double *pi = theta + BODY_PARAMETERS * k, *Lb = maps + 16 * BODY_PARAMETERS * k;
@@ -191,7 +181,7 @@ PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssiz
             double largest = fmax(fmax(values[0], values[1]), fmax(values[2], values[3]));
             int r = 0;
             for (int i = 0; i < 4; i++)
-                if (values[i] < near * fmax(largest, tol)) {
+                if (values[i] < near_null * fmax(largest, tol)) {
                     for (int a = 0; a < 4; a++)
                         near_vectors[r][a] = V[4 * a + i];
                     r++;
@@ -225,7 +215,25 @@ PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssiz
         else if (flags[1])
             add_cut(cuts, &count, BODY_PARAMETERS * K + i, 1, -upper[i], minus);
     }
-    result = PyLong_FromLong(count);
+    return count;
+}
+
+PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    long K, nj;
+    double F;
+    if (parameter_sizes(args, nargs, 10, "parameter_cuts(bodies, joints, tolerance, near_null, theta, maps, spheres, "
+                                         "masses, upper, cuts)", &K, &nj, &F) < 0)
+        return NULL;
+    const double near = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred())
+        return NULL;
+    Buffer b[6] = {0};
+    PyObject *result = NULL;
+    if (parameter_buffers(args + 4, K, nj, CUT_WIDTH * (CUTS_PER_BODY * K + nj), "cuts", b) < 0)
+        goto done;
+    const ParameterArrays set = {K, nj, F, PTR(b[1]), PTR(b[2]), PTR(b[3]), PTR(b[4])};
+    result = PyLong_FromLong(parameter_cuts_of(&set, PTR(b[0]), near, PTR(b[5])));
 done:
     for (int i = 0; i < 6; i++)
         release(&b[i]);
@@ -326,172 +334,6 @@ PyObject *kernel_least_squares_step(PyObject *module, PyObject *const *args, Py_
 done:
     PyMem_Free(PA);
     for (int i = 0; i < 3; i++)
-        release(&b[i]);
-    return result;
-}
-
-/* Solves G_S z_S = h_S on the index set S (`count` indices in `set`) by Cholesky; z is zero
-   elsewhere. Returns 0 when G_S is not positive definite. */
-static int solve_on(const double *G, const double *h, const int *set, int count, int k, double *z, double *sub,
-                    double *L, double *rhs)
-{
-    for (int a = 0; a < count; a++) {
-        for (int b = 0; b < count; b++)
-            sub[a * count + b] = G[set[a] * k + set[b]];
-        rhs[a] = h[set[a]];
-    }
-    if (!cholesky(sub, L, count))
-        return 0;
-    cholesky_solve(L, rhs, rhs + count, count);
-    for (int i = 0; i < k; i++)
-        z[i] = 0.0;
-    for (int a = 0; a < count; a++)
-        z[set[a]] = rhs[count + a];
-    return 1;
-}
-
-/* argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam (G k x k positive definite): Lawson and
-   Hanson's active set on the quadratic form. Passive indices (free) in `set`; w = h - G lam the
-   negative gradient; each outer step frees the index of the largest w, each inner step moves
-   towards the passive solution until an index reaches zero and leaves the set. `work` holds
-   3 k + 2 k^2 doubles, `set` 2 k ints (zeroed). Returns whether it converged. */
-static int active_set(const double *G, const double *h, double *lam, int k, double *work, int *set)
-{
-    double *z = work, *rhs = work + k, *sub = work + 3 * k, *L = sub + k * k;  /* rhs: 2 k (right side, solution) */
-    int *in_set = set + k, count = 0;
-    double scale = 0.0;
-    for (int i = 0; i < k; i++) {
-        lam[i] = 0.0;
-        scale = fmax(scale, fabs(h[i]));
-    }
-    const double tol = 1e-14 * fmax(scale, 1e-300);
-    for (int outer = 0; outer < 3 * k + 1; outer++) {
-        int best = -1;
-        double largest = tol;
-        for (int i = 0; i < k; i++) {
-            double acc = h[i];  /* the negative gradient w_i */
-            for (int j = 0; j < k; j++)
-                acc -= G[i * k + j] * lam[j];
-            if (!in_set[i] && acc > largest) {
-                largest = acc;
-                best = i;
-            }
-        }
-        if (best < 0)
-            return 1;
-        set[count++] = best;
-        in_set[best] = 1;
-        for (int inner = 0; inner < 3 * k + 1; inner++) {
-            if (!solve_on(G, h, set, count, k, z, sub, L, rhs))
-                return 0;
-            double alpha = 1.0;
-            for (int a = 0; a < count; a++) {
-                const int i = set[a];
-                if (z[i] <= 0.0)
-                    alpha = fmin(alpha, lam[i] / (lam[i] - z[i]));
-            }
-            for (int i = 0; i < k; i++)
-                lam[i] += alpha * (z[i] - lam[i]);
-            if (alpha >= 1.0)
-                break;
-            double biggest = 0.0;
-            for (int a = 0; a < count; a++)
-                biggest = fmax(biggest, lam[set[a]]);
-            int kept = 0;  /* the indices that reached zero (to rounding) leave the set */
-            for (int a = 0; a < count; a++) {
-                const int i = set[a];
-                if (lam[i] > 1e-14 * biggest) {
-                    set[kept++] = i;
-                } else {
-                    lam[i] = 0.0;
-                    in_set[i] = 0;
-                }
-            }
-            count = kept;
-        }
-    }
-    return 0;
-}
-
-PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
-{
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "cut_projection(gain, C, bounds, y, x, lam) takes 6 arguments");
-        return NULL;
-    }
-    const Py_ssize_t p = PyObject_Length(args[3]), k = PyObject_Length(args[2]);
-    if (p < 0 || k < 0)
-        return NULL;
-    Buffer b[6] = {0};
-    double *work = NULL;
-    int *set = NULL;
-    const Py_ssize_t counts[6] = {p * p, k * p, k, p, p, k};
-    const char *names[6] = {"gain", "C", "bounds", "y", "x", "lam"};
-    PyObject *result = NULL;
-    for (int i = 0; i < 6; i++)
-        if (acquire(args[i], counts[i], 'C', i >= 4, &b[i], names[i]) < 0)
-            goto done;
-    const double *P = PTR(b[0]), *C = PTR(b[1]), *bounds = PTR(b[2]), *y = PTR(b[3]);
-    double *x = PTR(b[4]), *lam = PTR(b[5]);
-    /* The P^-1-metric projection of y onto {x : C x >= bounds}: x = y + P C^T lam, lam the
-       multipliers of the dual, argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam with G = C P C^T
-       (plus a ridge of 1e-14 tr G, which keeps G regular when two cuts are parallel) and
-       h = bounds - C y. */
-    const size_t m = (size_t)(k > 0 ? k : 1);
-    work = PyMem_Malloc((p * m + m * m + m + 3 * m + 2 * m * m) * sizeof(double));
-    set = PyMem_Calloc(4 * m, sizeof(int));
-    if (work == NULL || set == NULL) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    double *PC = work, *G = PC + p * m, *h = G + m * m, *scratch = h + m;  /* PC: p x k, row-major */
-    int *lo = set + 2 * m, *hi = lo + m;  /* each cut's nonzero span [lo, hi) (a body's ten entries or one) */
-    for (Py_ssize_t a = 0; a < k; a++) {
-        int first = 0, last = 0;
-        for (Py_ssize_t j = 0; j < p; j++)
-            if (C[a * p + j] != 0.0) {
-                if (last == 0)
-                    first = (int)j;
-                last = (int)j + 1;
-            }
-        lo[a] = first;
-        hi[a] = last;
-    }
-    for (Py_ssize_t i = 0; i < p; i++)
-        for (Py_ssize_t a = 0; a < k; a++) {
-            double acc = 0.0;
-            for (int j = lo[a]; j < hi[a]; j++)
-                acc += P[i * p + j] * C[a * p + j];
-            PC[i * k + a] = acc;
-        }
-    double trace = 0.0;
-    for (Py_ssize_t a = 0; a < k; a++) {
-        double cy = 0.0;
-        for (int j = lo[a]; j < hi[a]; j++)
-            cy += C[a * p + j] * y[j];
-        h[a] = bounds[a] - cy;
-        for (Py_ssize_t c = 0; c < k; c++) {
-            double acc = 0.0;
-            for (int j = lo[a]; j < hi[a]; j++)
-                acc += C[a * p + j] * PC[j * k + c];
-            G[a * k + c] = acc;
-        }
-        trace += G[a * k + a];
-    }
-    for (Py_ssize_t a = 0; a < k; a++)
-        G[a * k + a] += 1e-14 * fmax(trace, 1e-300);
-    const int converged = active_set(G, h, lam, (int)k, scratch, set);
-    for (Py_ssize_t i = 0; i < p; i++) {
-        double acc = y[i];
-        for (Py_ssize_t a = 0; a < k; a++)
-            acc += PC[i * k + a] * lam[a];
-        x[i] = acc;
-    }
-    result = PyBool_FromLong(converged);
-done:
-    PyMem_Free(work);
-    PyMem_Free(set);
-    for (int i = 0; i < 6; i++)
         release(&b[i]);
     return result;
 }

@@ -12,7 +12,8 @@
  *   stepping.c  one evaluation and one step of the team integrator
  *   cycle.c     the damped semi-smooth Newton solve of a cyclic block's accelerations
  *   logs.c      the integrator's log arrays
- *   estimates.c the adaptive law's parameter set test and least-squares step
+ *   estimates.c the adaptive law's parameter set test, its cuts and the least-squares step
+ *   projection.c the projection of the estimates onto the parameter set (cutting planes)
  *   module.c    the module, its functions and constants
  *
  * These files are the only place that reads raw memory. They never call Pinocchio: Python calls
@@ -289,10 +290,29 @@ size_t cycle_scratch_size(const Stepper *self, int max_m);
 extern PyTypeObject StepperType;
 
 /* ------------------------------------------------------------------ the adaptive law's estimates (estimates.c) */
+
+/* A parameter set Theta's arrays (estimates.c's comment): K bodies, nj joint terms, the relative
+   tolerance F. */
+typedef struct {
+    long K, nj;
+    double F;
+    const double *maps, *spheres, *masses, *upper;
+} ParameterArrays;
+
+/* The cuts of the constraints theta violates, into `cuts` (rows of CUT_WIDTH); their number. */
+long parameter_cuts_of(const ParameterArrays *set, const double *theta, double near_null, double *cuts);
+/* The arguments K, joints, tolerance of a call with `expected` arguments, and its buffers theta,
+   maps, spheres, masses, upper and a writable `last`: 0, or -1 with an exception set. */
+int parameter_sizes(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected, const char *usage, long *K,
+                    long *nj, double *F);
+int parameter_buffers(PyObject *const *arrays, long K, long nj, Py_ssize_t last, const char *last_name, Buffer b[6]);
 PyObject *kernel_parameter_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 PyObject *kernel_parameter_cuts(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
-PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 PyObject *kernel_least_squares_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
+
+/* projection.c: the gain-metric projection onto cuts, and onto Theta by cutting planes. */
+PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
+PyObject *kernel_parameter_projection(PyObject *module, PyObject *const *args, Py_ssize_t nargs);
 
 #pragma GCC visibility pop
 

@@ -11,7 +11,10 @@ static PyMethodDef module_methods[] = {
     {"parameter_cuts", (PyCFunction)(void (*)(void))kernel_parameter_cuts, METH_FASTCALL,
      "parameter_cuts(bodies, joints, tolerance, near_null, theta, maps, spheres, masses, upper, cuts) -> cuts written"},
     {"cut_projection", (PyCFunction)(void (*)(void))kernel_cut_projection, METH_FASTCALL,
-     "cut_projection(gain, C, bounds, y, x, lam) -> converged: the gain-metric projection of y onto C x >= bounds"},
+     "cut_projection(gain, cuts, y, x, lam) -> converged: the gain-metric projection of y onto the cuts"},
+    {"parameter_projection", (PyCFunction)(void (*)(void))kernel_parameter_projection, METH_FASTCALL,
+     "parameter_projection(bodies, joints, tolerance, near_null, active, rounds, y, maps, spheres, masses, upper, x, "
+     "gain, kept, count) -> the kept cuts' number, or -1: the projection onto the parameter set by cutting planes"},
     {"least_squares_step", (PyCFunction)(void (*)(void))kernel_least_squares_step, METH_FASTCALL,
      "least_squares_step(gain, theta, row, target, noise): the recursive least-squares step, in place"},
     {NULL, NULL, 0, NULL},

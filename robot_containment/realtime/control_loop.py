@@ -211,9 +211,10 @@ class ControlLoop:
             self._store_computed(torques)
             late = guard.is_late(ready - deadline)
             sent = guard.torques(k, self._computed, late)
-            for controller, torque in zip(guard.controllers, sent):  # the adaptive laws' balance: what is sent
+            for controller, torque in zip(guard.controllers, sent):  # the adaptive laws: what is sent
                 if controller is not None and controller.adaptive is not None:
                     controller.adaptive.held(torque)
+                    controller.adaptive.sent(torque)
             copies = [s.copy() for s in sent]
             self.send_torque(copies[0] if single else copies)
             done = clock()

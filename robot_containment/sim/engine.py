@@ -287,10 +287,14 @@ class TeamEngine:
                 self.x[:] = true
         else:
             self._control_laws(t)
+        shaped: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # the shaped torque and the law's, per shaped member
         for k, shaper in enumerate(self.shapers):
             if shaper is not None:  # S (2) after the shaper: |held_applied| <= B
-                self.team.members[k].controller.shape(self.held_cmd[k], float(cast(float, self.control_period)),
-                                                      self.held_applied[k], shaper)  # set: __init__
+                controller = self.team.members[k].controller
+                controller.shape(self.held_cmd[k], float(cast(float, self.control_period)), self.held_applied[k],
+                                 shaper)  # set: __init__
+                if controller.adaptive is not None:
+                    shaped[k] = (self.held_applied[k].copy(), controller.saturation.apply(self.held_cmd[k]))
             if self.control_delay:
                 queue = self._delay[k]
                 queue.append((self.held_cmd[k].copy(), self.held_applied[k].copy()))
@@ -298,6 +302,8 @@ class TeamEngine:
                 self.held_cmd[k][:], self.held_applied[k][:] = cmd, applied
         for k, adaptive in zip(self._adapting, self.adaptive):
             adaptive.update(self.held_applied[k])
+            if k in shaped:  # what the shaper changed pauses the next tracking step (`AdaptiveLaw.sent`)
+                adaptive.law.sent(*shaped[k])
         self.evaluate(0, t, MODE_HOLD)
 
     def _control_laws(self, t: float) -> None:

@@ -4,6 +4,7 @@ against the paper's law."""
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import numpy as np
@@ -236,11 +237,10 @@ def test_the_cuts_kept_between_projections_do_not_change_them(space_and_nominal,
     theta = nominal.copy()
     for _ in range(8):
         x = theta + scale * gain @ rng.normal(size=space.size)
+        forgetful = copy.deepcopy(space)  # the same set, with the cuts it kept
+        forgetful.restart()
         kept, pulled = space.project(x, gain, inside=theta)
-        saved = space._kept
-        space.restart()
-        fresh, fresh_pulled = space.project(x, gain, inside=theta)
-        space._kept = saved
+        fresh, fresh_pulled = forgetful.project(x, gain, inside=theta)
         assert space.contains(kept)
         if not (pulled or fresh_pulled):  # the pull is the fallback's point, not the projection
             inverse = np.linalg.inv(gain)

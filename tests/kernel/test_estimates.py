@@ -8,6 +8,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import nnls
@@ -15,7 +16,7 @@ from scipy.optimize import nnls
 from robot_containment import Controller
 from robot_containment.control.adaptation import Adaptation
 from robot_containment.control.adaptation.parameters import FEASIBILITY, NEAR_NULL
-from robot_containment.kernel.binding import cut_projection, least_squares_step
+from robot_containment.kernel.estimates import cut_projection, least_squares_step
 from robot_containment.model.regressor import pseudo_inertia, pseudo_inertia_map
 from robot_containment.model.robot import paper_robot
 
@@ -115,24 +116,40 @@ def test_the_kernels_cuts_are_those_of_numpys_eigenvectors_and_hold_on_the_set(s
 
 
 @settings(max_examples=300, deadline=None, derandomize=True)
-@given(seed=st.integers(0, 2**32 - 1), size=st.integers(1, 40), decades=st.floats(0.0, 8.0))
-def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, decades):
+@given(seed=st.integers(0, 2**32 - 1), size=st.integers(1, 40), decades=st.floats(0.0, 8.0), blocks=st.booleans())
+def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, decades, blocks):
     """x = y + P C^T lam with lam the dual's multipliers. Oracles: scipy's NNLS on the same dual
     (1/2 lam^T G lam - h^T lam, G = C P C^T, h = d - C y), its optimality conditions (lam >= 0,
     w = h - G lam <= 0 where lam = 0 and w = 0 where lam > 0, to rounding), and x formed here
-    from lam; its cuts' scales span `decades`, and three cuts are nonzero on a window only."""
+    from lam. The cuts are windows of one to ten entries (a joint term's, a body's) whose scales
+    span `decades`, and they contain a common point; with `blocks` the gain is block-diagonal
+    (about p / 4 blocks), so that cuts on different blocks make separate duals, which the kernel
+    solves apart."""
     rng = np.random.default_rng(seed)
     p = size + 3
-    Q, _ = np.linalg.qr(rng.normal(size=(p, p)))
-    P = (Q * np.logspace(0, -2, p)) @ Q.T
-    C = rng.normal(size=(size, p)) * 10.0 ** rng.uniform(-decades / 2, decades / 2, size=(size, 1))
-    singles = rng.permutation(p)[:2]  # two cuts of one entry (a joint term's), on different entries
-    windows = [(singles[0], 1), (int(rng.integers(0, p - min(10, p) + 1)), min(10, p)), (singles[1], 1)]
-    for row, (start, width) in zip(C, windows):  # and one of ten (a body's)
-        row[:start], row[start + width:] = 0.0, 0.0
+    if blocks:
+        P = np.zeros((p, p))
+        edges = np.unique(np.concatenate([[0, p], rng.integers(1, p, size=p // 4)]))
+        for a, b in zip(edges[:-1], edges[1:]):
+            Q, _ = np.linalg.qr(rng.normal(size=(b - a, b - a)))
+            P[a:b, a:b] = (Q * np.logspace(0, -2, b - a)) @ Q.T
+    else:
+        Q, _ = np.linalg.qr(rng.normal(size=(p, p)))
+        P = (Q * np.logspace(0, -2, p)) @ Q.T
+    widths = rng.integers(1, min(10, p) + 1, size=size)
+    starts = [int(rng.integers(0, p - w + 1)) for w in widths]
+    C = np.zeros((size, p))
+    for row, start, width in zip(C, starts, widths):
+        row[start : start + width] = rng.normal(size=width)
+    C *= 10.0 ** rng.uniform(-decades / 2, decades / 2, size=(size, 1))
     y = rng.normal(size=p)
-    d = C @ y + rng.normal(size=size) * np.linalg.norm(C, axis=1)
-    x, lam = cut_projection(P, C, d, y)
+    inside = y + 2.0 * rng.normal(size=p)  # the cuts contain a point, as each cut of Theta contains Theta
+    d = C @ inside - np.abs(rng.normal(size=size)) * np.linalg.norm(C, axis=1)
+    cuts = np.zeros((size, 13))
+    for cut, row, start, width, bound in zip(cuts, C, starts, widths, d):
+        cut[:3] = start, width, bound
+        cut[3 : 3 + width] = row[start : start + width]
+    x, lam = cut_projection(P, cuts, y)
     G, h = C @ P @ C.T, d - C @ y
     G_ridged = G + 1e-14 * np.trace(G) * np.eye(size)
     R = np.linalg.cholesky(G_ridged).T
@@ -148,6 +165,13 @@ def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, de
     assert np.all(w[lam == 0.0] <= 1e-9 * scale)
     assert np.all(np.abs(w[lam > 0.0]) <= 1e-9 * scale)
     np.testing.assert_allclose(x, y + P @ C.T @ lam, rtol=1e-10, atol=1e-10 * np.abs(y).max())
+
+
+def test_a_cut_outside_theta_is_refused():
+    cuts = np.zeros((1, 13))
+    cuts[0, :3] = 2, 3, 0.0
+    with pytest.raises(ValueError, match="cut 0 spans"):
+        cut_projection(np.eye(4), cuts, np.zeros(4))
 
 
 def test_the_interior_point_and_the_urdf_are_in_the_set_and_a_negative_mass_is_not():

@@ -11,6 +11,8 @@ variable of (11),
 
 - Y_u^T phi is the Slotine-Li tracking term, Y_u = Y with the friction columns at qd (qd and
   tanh(qd / v_c)): where the arm lags zeta (dry friction holding it) the estimates do not wind up;
+  A period after one whose torque sent was not the law's (`sent`: a rate limit, a shaper) has no
+  tracking term: phi then carries the torque the arm did not get (conditional integration);
 - A theta = B is the energy balance of the arm over the last periods, filtered: per control
   period T with the torque u held, E(q_k, qd_k) - E(q_k-1, qd_k-1) + (friction work) = (q_k -
   q_k-1)^T u_k-1, E the energy regressor; eps = A theta_hat - B = A theta_tilde its prediction
@@ -53,7 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ...kernel.binding import least_squares_step
+from ...kernel.estimates import least_squares_step
 from ...model.regressor import BODY_PARAMETERS, PARAMETER_NAMES, Regressor, dynamic_parameters, pseudo_inertia_map
 from ...model.robot import Robot
 from .config import Adaptation
@@ -63,6 +65,7 @@ ENERGY_FILTER = 5.0  # [1/s] the energy balance's filter rate
 SAMPLED_LIMIT = 0.25  # T omega_a^2 / omega at the most (module docstring)
 WEAKEST_BODY = 1e-3  # of the most excited body's excitation: the least a body's gain is sized for (module docstring)
 NOISE_FRACTION = 1e-4  # default energy_noise: this fraction of m g (reach)
+DEFICIT = 1e-3  # of B: a torque sent this far from the law's pauses the next tracking step (`AdaptiveLaw.sent`)
 
 
 @dataclass(frozen=True)
@@ -138,6 +141,7 @@ class AdaptiveLaw:
         M = robot.mass_matrix(q_reference)
         inertia = np.diag(M)
         B = np.asarray(torque_limit, dtype=float)
+        self._limit = B
         upper = []
         self.kinds = [kind for kind, used in (("viscous", config.viscous), ("coulomb", config.coulomb),
                                               ("rotor_inertia", config.rotor_inertia)) if used]
@@ -209,6 +213,8 @@ class AdaptiveLaw:
         self._B = 0.0
         self._previous = None
         self._energy = None
+        self._assumed: np.ndarray | None = None  # the torque the last update assumed held
+        self._paused = False  # the next update without its tracking term (`held`)
 
     def estimate(self) -> ParameterEstimate:
         """A copy of the current estimates."""
@@ -333,7 +339,9 @@ class AdaptiveLaw:
         previous call (the torque held over it: work (q - q_prev)^T u_prev exactly, friction work by
         the trapezoid rule). `applied` [N m] is the torque held from now until the next call."""
         T = self.period
-        theta = self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
+        theta = self.theta if self._paused else self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
+        self._paused = False
+        self._assumed = np.array(applied, dtype=float)
         work, friction = 0.0, self._A  # unused: settle forms no interval without the balance or before a run's first update
         if self.balanced:
             power = self.friction_power(qd)
@@ -352,6 +360,18 @@ class AdaptiveLaw:
         if self._previous is not None:
             q0, _, power0 = self._previous
             self._previous = (q0, np.array(applied, dtype=float), power0)
+
+    def sent(self, torque: np.ndarray, law: np.ndarray | None = None) -> None:
+        """The torque [N m] sent for the coming period in place of the law's `law` (default: the
+        `applied` of the last `update`), changed by a rate limit, a shaper or a clip: where one
+        joint's differs from the law's by more than DEFICIT of its B, the next `update` leaves out
+        its tracking term (conditional integration: phi then carries the torque the arm did not
+        get, not the model's error; the gradient of a rate-limited start would wind the estimates
+        up). The real-time loops call it, and the controller when it shapes its own torque."""
+        reference = self._assumed if law is None else np.asarray(law, dtype=float)
+        if reference is not None and bool(np.any(np.abs(np.asarray(torque, dtype=float) - reference) >
+                                                 DEFICIT * self._limit)):
+            self._paused = True
 
     def settle(self, theta: np.ndarray, q: np.ndarray, qd: np.ndarray, work: float, friction: np.ndarray,
                interval: float | None = None) -> np.ndarray:

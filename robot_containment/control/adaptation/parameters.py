@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ...kernel.binding import ParameterBounds, cut_projection
+from ...kernel.estimates import ParameterBounds
 from ...model.regressor import BODY_PARAMETERS, pseudo_inertia_map
 
 FEASIBILITY = 1e-10  # relative tolerance of the set's constraints
@@ -123,20 +123,7 @@ class ParameterSet:
 
     def restart(self) -> None:
         """Forget the cuts kept from the previous projection (`project`)."""
-        self._kept = (np.zeros((0, self.size)), np.zeros(0))
-
-    # ------------------------------------------------------------------ membership
-    def _violations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """The violated constraints as (C, d) with C theta >= d their halfspaces, one row each, formed
-        by the kernel (`ParameterBounds.cuts`, `kernel/estimates.c`); None: theta is in Theta."""
-        cuts = self._bounds.cuts(theta, NEAR_NULL)
-        if not len(cuts):
-            return None
-        rows = np.zeros((len(cuts), self.size))
-        used = np.arange(BODY_PARAMETERS) < cuts[:, 1:2]
-        which, offset = np.nonzero(used)
-        rows[which, cuts[which, 0].astype(int) + offset] = cuts[:, 3:][used]
-        return rows, cuts[:, 2].copy()
+        self._bounds.forget()
 
     def contains(self, theta: np.ndarray) -> bool:
         """Whether theta is in Theta (to the relative tolerance FEASIBILITY)."""
@@ -145,11 +132,12 @@ class ParameterSet:
     def project(self, theta: np.ndarray, gain: np.ndarray, inside: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
         """The P^-1-metric projection of theta onto Theta (module docstring), P = `gain`.
 
-        By cutting planes (cheap, and enough for an update's small violation): each round adds the
-        supporting halfspaces the current point violates and projects theta (not the current point)
-        onto the intersection of the cuts that are active so far (a polyhedron that contains
-        Theta, so every round's point is no farther from any point of Theta than theta is; the
-        inactive ones are dropped, which bounds each round's work). The rounds start from the cuts
+        By cutting planes (cheap, and enough for an update's small violation; the kernel's
+        `ParameterBounds.project`): each round adds the supporting halfspaces the current point
+        violates and projects theta (not the current point) onto the intersection of the cuts
+        that are active so far (a polyhedron that contains Theta, so every round's point is no
+        farther from any point of Theta than theta is; cuts whose multiplier is below ACTIVE of
+        the largest are dropped, which bounds each round's work). The rounds start from the cuts
         that were active at the previous projection: every cut contains all of Theta whichever
         point it was formed at, and where the estimates rest on the boundary the next update
         leaves it across the same face, so the first round usually ends inside. When
@@ -165,42 +153,12 @@ class ParameterSet:
             (the projected theta, whether the pull was needed).
         """
         y = np.array(theta, dtype=float)
-        x = y
-        C, bounds = self._kept
-        try:
-            if len(bounds) and bool(np.any(C @ y < bounds)):
-                x, C, bounds = self._onto(y, gain, C, bounds)
-            for _ in range(PROJECTION_ROUNDS):
-                found = self._violations(x)
-                if found is None:
-                    self._kept = (C, bounds)
-                    return x, False
-                rows, d = found
-                C, bounds = np.vstack([C, rows]), np.concatenate([bounds, d])
-                if len(bounds) > self.size:  # more cuts than dimensions (a jump far outside Theta): the pull bounds the work
-                    break
-                x, C, bounds = self._onto(y, gain, C, bounds)
-        except RuntimeError:  # the active set did not converge (nearly parallel cuts): the pull takes over
-            pass
-        self.restart()
-        if not self._bounds.violated(x):
+        x, ended_inside = self._bounds.project(y, gain, NEAR_NULL, ACTIVE, PROJECTION_ROUNDS)
+        if ended_inside or not self._bounds.violated(x):
             return x, False
         centre = self.interior(y)
         anchor = centre if inside is None else (1 - PULL_ANCHOR) * np.asarray(inside, dtype=float) + PULL_ANCHOR * centre
         return self._pull(x, anchor), True
-
-    @staticmethod
-    def _onto(y: np.ndarray, gain: np.ndarray, C: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                                                            np.ndarray]:
-        """The gain-metric projection of y onto {x : C x >= bounds} (`kernel.binding.cut_projection`),
-        and the cuts that shape it (the others are dropped: each cut alone contains Theta).
-
-        Raises:
-            RuntimeError: The active set did not converge.
-        """
-        x, lam = cut_projection(gain, C, bounds, y)
-        active = lam > ACTIVE * lam.max(initial=0.0)
-        return x, C[active], bounds[active]
 
     def _pull(self, x: np.ndarray, inside: np.ndarray) -> np.ndarray:
         """The point of the segment from `inside` (strictly inside Theta) to x nearest x that is in

@@ -23,7 +23,8 @@ An adaptive controller's energy balance (`control/adaptation/law.py`) starts wit
 (the warm-up's torque is never applied), and each cycle it is given the torque the robot reports
 it applied over the period before (`FrankaArm.applied_torque`: its tau_J_d plus the gravity the
 command was sent without) in place of the one computed: the rate limit, the robot's clipping and
-a command the robot missed make them differ.
+a command the robot missed make them differ. Where the rate limit changes the torque sent, the
+law's next tracking step is left out (`AdaptiveLaw.sent`).
 
 A row of the log is a cycle whose commands were all sent (a late cycle's row has no command).
 Ending the run (the log is kept in every case, as `loop.log` and in `log_path` when given):
@@ -187,8 +188,10 @@ class FrankaLoop:
                         controller.adaptive.held(arm.applied_torque)
                 torques = self._checked(target.compute_torques(t, states))
                 ready = clock()
-                for arm, tau in zip(arms, torques):
-                    arm.write(tau)
+                for arm, tau, controller in zip(arms, torques, self._controllers):
+                    sent = arm.write(tau)
+                    if controller is not None and controller.adaptive is not None:  # the rate limit's deficit
+                        controller.adaptive.sent(sent + arm.command.gravity)
                 done = clock()
             self._record(recorder, k, t, wake - start_wall, ready - wake, done - wake, late, states, torques)
             if late:
