@@ -437,7 +437,7 @@ class Controller:
         if adaptive is not None:  # the estimates for the next period (`control/adaptation/law.py`)
             step = self.step
             adaptive.update(q_in, qd_in, step.phi, step.zeta, step.zetadot, step.tau_applied)
-            if self._shaping is not None:
+            if self._shaping is not None and self._shaping.limited:
                 adaptive.sent(step.tau_applied, law=self.saturation.apply(step.tau_cmd))
         return self.step
 

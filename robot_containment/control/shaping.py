@@ -101,7 +101,9 @@ class CommandShaper(abc.ABC):
     """Shapes the commanded torque per joint and keeps |tau_out_i| <= B_i.
 
     Subclasses implement `_advance(target, dt)`, which moves the state (the last output) towards
-    the saturated command `target` = S(tau_cmd) in place, without allocating.
+    the saturated command `target` = S(tau_cmd) in place, without allocating, and set `limited`
+    when a limit (not a linear filter's lag) held it off the command: an adaptive law leaves out
+    the tracking term that such a period would feed (`AdaptiveLaw.sent`).
 
     Args:
         torque_limit: B [N m], a scalar or one positive value per joint.
@@ -125,6 +127,7 @@ class CommandShaper(abc.ABC):
         self.dof = self._upper.size
         self._state = np.zeros(self.dof)  # the last output [N m]
         self._target = np.zeros(self.dof)  # S(tau_cmd) of the current call [N m]
+        self.limited = False  # the last `apply` held the output off S(tau_cmd) by a limit (not a filter's lag)
 
     @property
     def torque_limit(self) -> np.ndarray:
@@ -149,6 +152,7 @@ class CommandShaper(abc.ABC):
             self._state[:] = 0.0
         else:
             np.clip(self._checked(tau), self._lower, self._upper, out=self._state)
+        self.limited = False
         self._reset_extra()
 
     def _reset_extra(self) -> None:  # noqa: B027 (an optional hook: doing nothing is the default)
@@ -242,6 +246,7 @@ class TorqueRateLimiter(CommandShaper):
             self._step_dt = dt
         delta = self._delta
         np.subtract(target, self._state, out=delta)
+        self.limited = bool((delta > self._step).any() or (delta < self._negative_step).any())
         np.minimum(delta, self._step, out=delta)
         np.maximum(delta, self._negative_step, out=delta)
         self._state += delta
@@ -331,6 +336,7 @@ class ShapingChain(CommandShaper):
         value = target
         for s in self.shapers:
             value = s.apply(value, dt, out=self._state)
+        self.limited = any(s.limited for s in self.shapers)
 
 
 def injected_power(phi: np.ndarray, tau_out: np.ndarray, tau_saturated: np.ndarray) -> float:

@@ -37,7 +37,8 @@ after the current cycle.
 Targets (targets.py): a `Controller` with `reference=`, a team-like object with
 `compute_torques(t, states)`, or any `LoopTarget`. An adaptive controller's energy balance
 (`control/adaptation/law.py`) starts with the run and is given the torque sent (shaped, or the
-watchdog's), not the one computed.
+watchdog's), not the one computed; a torque the shaper's limit or the watchdog held off the law's
+leaves the next tracking step out (`AdaptiveLaw.sent`).
 
 Warm up before `run()`: the first `Controller.compute` loads the compiled law (tens to hundreds
 of milliseconds), which would make the first cycle late and skip the deadlines after it; call
@@ -211,10 +212,11 @@ class ControlLoop:
             self._store_computed(torques)
             late = guard.is_late(ready - deadline)
             sent = guard.torques(k, self._computed, late)
-            for controller, torque in zip(guard.controllers, sent):  # the adaptive laws: what is sent
+            for controller, torque, shaper in zip(guard.controllers, sent, guard.shaping):  # the adaptive laws
                 if controller is not None and controller.adaptive is not None:
-                    controller.adaptive.held(torque)
-                    controller.adaptive.sent(torque)
+                    controller.adaptive.held(torque)  # the balance: what is sent
+                    if late or (shaper is not None and shaper.limited):  # a torque held off the law's
+                        controller.adaptive.sent(torque)
             copies = [s.copy() for s in sent]
             self.send_torque(copies[0] if single else copies)
             done = clock()

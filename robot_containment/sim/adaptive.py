@@ -8,7 +8,9 @@ member:
    law adds the estimated friction b zeta + c tanh(zeta / v_c) itself, from the coefficients
    `AdaptiveLaw.write` keeps in its buffer);
 2. `update`: once the held torque is known (shaped and delayed), the law's update over the period
-   T: the estimates held over the next period, written into the model and the friction buffer.
+   T: the estimates held over the next period, written into the model and the friction buffer
+   (where the shaper's limit held the torque off the law's, `AdaptiveLaw.sent` then leaves out
+   the tracking step after it acts).
 
 The estimates are therefore part of the state carried from one control instant to the next,
 exactly. Under continuous control (the ODE loop of `simulate` without a control_period) the

@@ -287,13 +287,13 @@ class TeamEngine:
                 self.x[:] = true
         else:
             self._control_laws(t)
-        shaped: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # the shaped torque and the law's, per shaped member
+        shaped: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # the limited torque and the law's, per member
         for k, shaper in enumerate(self.shapers):
             if shaper is not None:  # S (2) after the shaper: |held_applied| <= B
                 controller = self.team.members[k].controller
                 controller.shape(self.held_cmd[k], float(cast(float, self.control_period)), self.held_applied[k],
                                  shaper)  # set: __init__
-                if controller.adaptive is not None:
+                if controller.adaptive is not None and shaper.limited:
                     shaped[k] = (self.held_applied[k].copy(), controller.saturation.apply(self.held_cmd[k]))
             if self.control_delay:
                 queue = self._delay[k]
@@ -302,8 +302,8 @@ class TeamEngine:
                 self.held_cmd[k][:], self.held_applied[k][:] = cmd, applied
         for k, adaptive in zip(self._adapting, self.adaptive):
             adaptive.update(self.held_applied[k])
-            if k in shaped:  # what the shaper changed pauses the next tracking step (`AdaptiveLaw.sent`)
-                adaptive.law.sent(*shaped[k])
+            if k in shaped:  # a limited torque pauses the tracking step after it acts (`AdaptiveLaw.sent`)
+                adaptive.law.sent(*shaped[k], delay=self.control_delay)
         self.evaluate(0, t, MODE_HOLD)
 
     def _control_laws(self, t: float) -> None:

@@ -13,7 +13,7 @@ from robot_containment import Adaptation, Controller, Follower, Leader, Team
 from robot_containment.analysis.metrics import hull_distance
 from robot_containment.control import Harmonic
 from robot_containment.control.adaptation import law as adaptive_law
-from robot_containment.control.shaping import TorqueRateLimiter
+from robot_containment.control.shaping import LowPassFilter, ShapingChain, TorqueRateLimiter
 from robot_containment.model.robot import paper_robot
 from robot_containment.realtime.franka.model import FRANKY_SIM_ARMATURE, EndEffectorLoad, franka_robot
 from robot_containment.sim.loop import simulate
@@ -35,25 +35,69 @@ def _moving_law():
     return controller, step.tau_applied.copy(), (q + 1e-3, np.full(3, 0.21), *reference.sample(1e-3))
 
 
-@pytest.mark.parametrize("deficit", [0.0, 0.5e-3, 2e-3])
-def test_a_torque_sent_unlike_the_laws_leaves_out_the_next_tracking_step(deficit):
-    """Sent as computed, or within DEFICIT of B: the next update moves theta by its tracking term;
-    beyond it, theta is where it was (to the rounding of the projection, which the URDF's
-    parameters on the set's boundary meet)."""
-    controller, computed, state = _moving_law()
+def _moves(controller, state):
+    """The relative change of theta over the update at `state`."""
     law = controller.adaptive
-    sent = computed.copy()
-    sent[1] += deficit * law._limit[1]
-    law.sent(sent)
     before = law.theta.copy()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the paper arm's velocity guard at this state, not checked here
         controller.compute(*state)
-    moved = float(np.abs(law.theta - before).max()) / float(np.abs(before).max())
-    if deficit > adaptive_law.DEFICIT:
-        assert moved < 1e-12
-    else:
-        assert moved > 1e-7
+    return float(np.abs(law.theta - before).max()) / float(np.abs(before).max())
+
+
+@pytest.mark.parametrize("deficit", [0.0, 0.5e-3, 2e-3, np.nan])
+@pytest.mark.parametrize("delay", [0, 2])
+def test_a_torque_sent_unlike_the_laws_leaves_out_the_tracking_step_after_it_acts(deficit, delay):
+    """Sent as computed, or within DEFICIT of B: every update moves theta by its tracking term;
+    beyond it (or not finite), the update `delay + 1` periods on leaves theta where it was (to
+    the rounding of the projection, which the URDF's parameters on the set's boundary meet), and
+    only that one."""
+    controller, computed, state = _moving_law()
+    law = controller.adaptive
+    sent = computed.copy()
+    sent[1] += deficit * law._limit[1]
+    law.sent(sent, delay=delay)
+    q, qd, *reference = state
+    moves = [_moves(controller, (q + 1e-3 * k, qd, *reference)) for k in range(delay + 2)]
+    paused = not deficit <= adaptive_law.DEFICIT
+    for k, moved in enumerate(moves):
+        if paused and k == delay:
+            assert moved < 1e-12
+        else:
+            assert moved > 1e-7, (k, moves)
+
+
+def test_a_low_pass_filters_lag_is_not_a_limit_and_a_rate_limiters_clamp_is():
+    """`CommandShaper.limited`: a filter always lags a moving command, which must not pause the
+    adaptation (it would most of the time); the rate limiter's clamp and a chain holding one do."""
+    command = np.array([5.0, -5.0, 0.0])
+    low_pass = LowPassFilter(np.full(3, 20.0), 30.0)
+    limiter = TorqueRateLimiter(np.full(3, 20.0), 1000.0)
+    chain = ShapingChain([TorqueRateLimiter(np.full(3, 20.0), 1000.0), LowPassFilter(np.full(3, 20.0), 30.0)])
+    for shaper in (low_pass, limiter, chain):
+        shaper.apply(command, 1e-3)
+    assert not low_pass.limited and limiter.limited and chain.limited
+    limiter.reset(limiter.output)
+    limiter.apply(limiter.output + 0.5, 1e-3)  # a step within r dt
+    assert not limiter.limited
+
+
+def test_an_adaptive_law_behind_a_low_pass_filter_keeps_adapting():
+    """A shaped simulation (the paper arm, LowPassFilter at 30 Hz, the gradient law): no update
+    leaves its tracking term out, although the filtered torque lags the law's by far more than
+    DEFICIT of B through the run."""
+    robot = paper_robot("sim_leader_1")
+    q0 = np.array([np.pi / 7, np.pi / 7, -np.pi / 7])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        controller = Controller(robot, torque_limit=20.0, adaptation=Adaptation(identification=False),
+                                shaping=LowPassFilter(np.full(3, 20.0), 30.0))
+        team = Team([Leader("L", controller, q0, reference=Harmonic.ellipse([-0.5, 0.6], [0.15, 0.1]))])
+        result = simulate(team, 0.5, 1e-3, control_period=1e-3)
+    log = result.robots[0]
+    assert np.abs(log.tau_applied - np.clip(log.tau_cmd, -20.0, 20.0)).max() > 10 * adaptive_law.DEFICIT * 20.0
+    steps = np.abs(np.diff(log.adaptation.theta, axis=0)).max(axis=1)
+    assert np.all(steps[:-1] > 0.0)
 
 
 def _fr3_team():

@@ -11,7 +11,7 @@ variable of (11),
 
 - Y_u^T phi is the Slotine-Li tracking term, Y_u = Y with the friction columns at qd (qd and
   tanh(qd / v_c)): where the arm lags zeta (dry friction holding it) the estimates do not wind up;
-  A period after one whose torque sent was not the law's (`sent`: a rate limit, a shaper) has no
+  A period after one whose torque sent was not the law's (`sent`: a rate limit, a clip) has no
   tracking term: phi then carries the torque the arm did not get (conditional integration);
 - A theta = B is the energy balance of the arm over the last periods, filtered: per control
   period T with the torque u held, E(q_k, qd_k) - E(q_k-1, qd_k-1) + (friction work) = (q_k -
@@ -65,7 +65,7 @@ ENERGY_FILTER = 5.0  # [1/s] the energy balance's filter rate
 SAMPLED_LIMIT = 0.25  # T omega_a^2 / omega at the most (module docstring)
 WEAKEST_BODY = 1e-3  # of the most excited body's excitation: the least a body's gain is sized for (module docstring)
 NOISE_FRACTION = 1e-4  # default energy_noise: this fraction of m g (reach)
-DEFICIT = 1e-3  # of B: a torque sent this far from the law's pauses the next tracking step (`AdaptiveLaw.sent`)
+DEFICIT = 1e-3  # of B: a torque sent this far from the law's pauses a tracking step (`AdaptiveLaw.sent`)
 
 
 @dataclass(frozen=True)
@@ -214,7 +214,7 @@ class AdaptiveLaw:
         self._previous = None
         self._energy = None
         self._assumed: np.ndarray | None = None  # the torque the last update assumed held
-        self._paused = False  # the next update without its tracking term (`held`)
+        self._pauses = 0  # bit i: the i-th next update without its tracking term (`sent`)
 
     def estimate(self) -> ParameterEstimate:
         """A copy of the current estimates."""
@@ -339,8 +339,8 @@ class AdaptiveLaw:
         previous call (the torque held over it: work (q - q_prev)^T u_prev exactly, friction work by
         the trapezoid rule). `applied` [N m] is the torque held from now until the next call."""
         T = self.period
-        theta = self.theta if self._paused else self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
-        self._paused = False
+        paused, self._pauses = self._pauses & 1, self._pauses >> 1
+        theta = self.theta if paused else self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
         self._assumed = np.array(applied, dtype=float)
         work, friction = 0.0, self._A  # unused: settle forms no interval without the balance or before a run's first update
         if self.balanced:
@@ -361,17 +361,20 @@ class AdaptiveLaw:
             q0, _, power0 = self._previous
             self._previous = (q0, np.array(applied, dtype=float), power0)
 
-    def sent(self, torque: np.ndarray, law: np.ndarray | None = None) -> None:
+    def sent(self, torque: np.ndarray, law: np.ndarray | None = None, delay: int = 0) -> None:
         """The torque [N m] sent for the coming period in place of the law's `law` (default: the
-        `applied` of the last `update`), changed by a rate limit, a shaper or a clip: where one
-        joint's differs from the law's by more than DEFICIT of its B, the next `update` leaves out
-        its tracking term (conditional integration: phi then carries the torque the arm did not
-        get, not the model's error; the gradient of a rate-limited start would wind the estimates
-        up). The real-time loops call it, and the controller when it shapes its own torque."""
+        `applied` of the last `update`), held off it by a rate limit or a clip (not a linear
+        filter's lag: callers pass only a limited torque), and applied `delay` periods later: where
+        one joint's differs from the law's by more than DEFICIT of its B (or is not finite), the
+        update `delay + 1` periods on leaves out its tracking term (conditional integration: phi
+        then carries the torque the arm did not get, not the model's error; the gradient of a
+        rate-limited start wound the estimates up). The deficit's trace in phi outlasts that
+        period (the velocity loop's time constant); only its start is left out. The real-time
+        loops call it, and the controller and the simulation when they limit their own torque."""
         reference = self._assumed if law is None else np.asarray(law, dtype=float)
-        if reference is not None and bool(np.any(np.abs(np.asarray(torque, dtype=float) - reference) >
-                                                 DEFICIT * self._limit)):
-            self._paused = True
+        if reference is not None and not bool(np.all(np.abs(np.asarray(torque, dtype=float) - reference) <=
+                                                      DEFICIT * self._limit)):
+            self._pauses |= 1 << int(delay)
 
     def settle(self, theta: np.ndarray, q: np.ndarray, qd: np.ndarray, work: float, friction: np.ndarray,
                interval: float | None = None) -> np.ndarray:

@@ -23,8 +23,9 @@ An adaptive controller's energy balance (`control/adaptation/law.py`) starts wit
 (the warm-up's torque is never applied), and each cycle it is given the torque the robot reports
 it applied over the period before (`FrankaArm.applied_torque`: its tau_J_d plus the gravity the
 command was sent without) in place of the one computed: the rate limit, the robot's clipping and
-a command the robot missed make them differ. Where the rate limit changes the torque sent, the
-law's next tracking step is left out (`AdaptiveLaw.sent`).
+a command the robot missed make them differ. Where the rate limit or the clip changes the torque
+sent, the law's tracking step after the robot applied it is left out (`AdaptiveLaw.sent`; the
+robot applies a command over the period after the next state, COMMAND_DELAY).
 
 A row of the log is a cycle whose commands were all sent (a late cycle's row has no command).
 Ending the run (the log is kept in every case, as `loop.log` and in `log_path` when given):
@@ -60,6 +61,9 @@ from .log import FrankaLog, Recorder, check_log_path
 
 LATE_AFTER = 0.02
 """[s] of robot time between two states after which a cycle is late (20 periods)."""
+COMMAND_DELAY = 1
+"""[periods] The robot applies a command over the period after the next state (the state after
+next reports it as tau_J_d; measured on franky-sim)."""
 
 
 class FrankaLoop:
@@ -95,6 +99,10 @@ class FrankaLoop:
         if self.target.dofs != dofs:
             raise ConfigurationError(f"the target drives robots of {self.target.dofs} joints and the arms have {dofs}; "
                                      "give one arm per robot, in the team's order", key="arms", value=dofs)
+        if len(self._controllers) != len(dofs):
+            raise ConfigurationError(f"the target's controllers() gives {len(self._controllers)} entries for "
+                                     f"{len(dofs)} robots; return one per robot (None where it has no Controller)",
+                                     key="target", value=len(self._controllers))
         self.late_after = validate.positive(late_after, "late_after", hint="[s] of robot time, e.g. 0.02")
         self.log_path = check_log_path(log_path) if log_path is not None else None
         self.warm_up = bool(warm_up)
@@ -188,10 +196,10 @@ class FrankaLoop:
                         controller.adaptive.held(arm.applied_torque)
                 torques = self._checked(target.compute_torques(t, states))
                 ready = clock()
-                for arm, tau, controller in zip(arms, torques, self._controllers):
+                for arm, tau, controller in zip(arms, torques, self._controllers, strict=True):
                     sent = arm.write(tau)
                     if controller is not None and controller.adaptive is not None:  # the rate limit's deficit
-                        controller.adaptive.sent(sent + arm.command.gravity)
+                        controller.adaptive.sent(sent + arm.command.gravity, delay=COMMAND_DELAY)
                 done = clock()
             self._record(recorder, k, t, wake - start_wall, ready - wake, done - wake, late, states, torques)
             if late:
