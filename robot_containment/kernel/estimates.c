@@ -203,7 +203,7 @@ long parameter_cuts_of(const ParameterArrays *set, const double *theta, double n
             add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, 0.0, spheres + BODY_PARAMETERS * k);
         if (flags[2])
             add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, masses[2 * k], unit);
-        if (flags[3])
+        else if (flags[3])  /* one of the two (they exclude each other for m_lo <= m_hi): CUTS_PER_BODY holds */
             add_cut(cuts, &count, BODY_PARAMETERS * k, BODY_PARAMETERS, -masses[2 * k + 1], minus);
     }
     const double *joints = theta + BODY_PARAMETERS * K;

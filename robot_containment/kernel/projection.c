@@ -223,6 +223,22 @@ static int onto_cuts(const double *P, long p, const Rows *rows, const double *cu
     return converged;
 }
 
+/* Whether each of the k cuts spans whole entries of theta's p, at most ten; else a ValueError
+   naming `who` and the cut. */
+static int valid_cuts(const char *who, const double *cuts, long k, long p)
+{
+    for (long a = 0; a < k; a++) {
+        const double start = cuts[CUT_WIDTH * a], width = cuts[CUT_WIDTH * a + 1];
+        if (!(start >= 0 && width >= 1 && width <= 10 && start + width <= p && start == (long)start &&
+              width == (int)width)) {
+            PyErr_Format(PyExc_ValueError, "%s: cut %ld spans [%g, %g + %g) outside theta's %ld entries (or is wider "
+                         "than ten)", who, a, start, start, width, p);
+            return 0;
+        }
+    }
+    return 1;
+}
+
 PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     if (nargs != 5) {
@@ -241,15 +257,8 @@ PyObject *kernel_cut_projection(PyObject *module, PyObject *const *args, Py_ssiz
         if (acquire(args[i], counts[i], 'C', i >= 3, &b[i], names[i]) < 0)
             goto done;
     const double *cuts = PTR(b[1]);
-    for (Py_ssize_t a = 0; a < k; a++) {
-        const double start = cuts[CUT_WIDTH * a], width = cuts[CUT_WIDTH * a + 1];
-        if (!(start >= 0 && width >= 1 && width <= 10 && start + width <= p && start == (long)start &&
-              width == (int)width)) {
-            PyErr_Format(PyExc_ValueError, "cut_projection: cut %zd spans [%g, %g + %g) outside theta's %zd entries "
-                         "(or is wider than ten)", a, start, start, width, p);
-            goto done;
-        }
-    }
+    if (!valid_cuts("cut_projection", cuts, k, p))
+        goto done;
     buffer = PyMem_Malloc((size_t)(2 * p > 0 ? 2 * p : 1) * sizeof(double));
     if (buffer == NULL) {
         PyErr_NoMemory();
@@ -318,6 +327,8 @@ PyObject *kernel_parameter_projection(PyObject *module, PyObject *const *args, P
     if (parameter_buffers(args + 6, K, nj, p, "x", b) < 0 ||
         acquire(args[12], p * p, 'C', 0, &b[6], "gain") < 0 ||
         acquire(args[13], CUT_WIDTH * capacity, 'C', 1, &b[7], "kept") < 0)
+        goto done;
+    if (!valid_cuts("parameter_projection", PTR(b[7]), count, p))
         goto done;
     lam = PyMem_Malloc((size_t)(capacity + 2 * p) * sizeof(double));
     if (lam == NULL) {

@@ -5,6 +5,7 @@ optimality conditions, the recursive least-squares step against its formula."""
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import numpy as np
@@ -170,8 +171,13 @@ def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, de
 def test_a_cut_outside_theta_is_refused():
     cuts = np.zeros((1, 13))
     cuts[0, :3] = 2, 3, 0.0
-    with pytest.raises(ValueError, match="cut 0 spans"):
+    with pytest.raises(ValueError, match="cut_projection: cut 0 spans"):
         cut_projection(np.eye(4), cuts, np.zeros(4))
+    bounds = copy.deepcopy(SPACE._bounds)  # kept cuts are checked as well before they are read
+    bounds._kept[0, :3] = SPACE.size - 2, 10, 0.0
+    bounds._count = 1
+    with pytest.raises(ValueError, match="parameter_projection: cut 0 spans"):
+        bounds.project(NOMINAL, np.eye(SPACE.size), NEAR_NULL, 1e-9, 30)
 
 
 def test_the_interior_point_and_the_urdf_are_in_the_set_and_a_negative_mass_is_not():
