@@ -56,6 +56,27 @@ class Integrator(ABC):
         """The stage times as fractions of dt."""
         return tuple(float(sum(row)) for row in self.a)
 
+    @property
+    def damping_limit(self) -> float:
+        """The largest lambda dt for which a step keeps a damper qd' = -lambda qd from growing: the
+        end of the stability interval |R(-x)| <= 1, R(z) = 1 + z b^T (I - z A)^-1 1, on the negative
+        real axis (RK4 2.785, Heun 2; the semi-implicit step integrates qd by explicit Euler: 2), to
+        1e-9."""
+        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        eye, ones = np.eye(len(b)), np.ones(len(b))
+
+        def stable(x: float) -> bool:
+            return abs(1.0 - x * float(b @ np.linalg.solve(eye + x * a, ones))) <= 1.0 + 1e-12
+
+        low = 0.0
+        while stable(low + 0.01) and low < 100.0:  # the first crossing, on a grid finer than any interval's end
+            low += 0.01
+        high = low + 0.01
+        while high - low > 1e-9:
+            middle = 0.5 * (low + high)
+            low, high = (middle, high) if stable(middle) else (low, middle)
+        return low
+
 
 class RK4(Integrator):
     """Classic fourth-order Runge-Kutta; the controller runs at every stage (continuous-time law)."""

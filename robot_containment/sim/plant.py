@@ -25,7 +25,9 @@ Friction, per joint, viscous b [N m s/rad] and Coulomb c [N m] (`viscous_frictio
   the smooth term as a damper of c / v_c (stiff on light links: it needs a small step), MuJoCo's
   constraint by its solver's softness. On sim_leader_1 swinging freely for 1 s (RK4, 1 ms) the
   two plants' joint angles agree to 2.6e-3 rad where the Coulomb term itself moves them by
-  0.18 rad (tests/sim/test_mujoco_plant.py).
+  0.18 rad (tests/sim/test_mujoco_plant.py). Before a run, `check_friction_step` refuses an ODE
+  plant whose viscous term is a damper faster than the integrator can step (the run would
+  diverge), and warns where the smooth Coulomb term's slope at rest is (the joint chatters).
 
 Kinds by name: `PLANT_KINDS` maps the names of `simulate(plant=...)`, the scenario key `plant`
 and the command's `--plant` to the plant classes (imported when used: MuJoCo only for "mujoco").
@@ -36,6 +38,7 @@ entry there.
 from __future__ import annotations
 
 import importlib
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, ClassVar, cast
@@ -44,7 +47,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, DiscreteTimeWarning
 from ..kernel.binding import verify_live_aba
 from ..validate import per_entry
 
@@ -139,6 +142,25 @@ class OdePlant(Plant):
         qd = np.asarray(qd, dtype=float)
         return -self.viscous * qd - self.coulomb * np.tanh(qd / COULOMB_VELOCITY)
 
+    def damping_rates(self, q: ArrayLike) -> list[tuple[float, int]]:
+        """At rest at q [rad], the fastest rate [1/s] of the plant's friction as a damper and the
+        joint (index) whose friction that mode loads most: first the viscous term,
+        lambda_max(M^-1 diag(b)), then with the smooth Coulomb term's slope at rest,
+        lambda_max(M^-1 diag(b + c / v_c)). M^-1 comes from `forward_dynamics` (its columns at
+        unit torques; friction is zero at rest), so any OdePlant has them. An explicit step of dt
+        integrates a damper while rate dt stays below its method's `damping_limit`."""
+        q = np.asarray(q, dtype=float)
+        zero = np.zeros(self.dof)
+        rest = self.forward_dynamics(q, zero, zero)
+        inverse = np.column_stack([self.forward_dynamics(q, zero, unit) - rest for unit in np.eye(self.dof)])
+        inverse = 0.5 * (inverse + inverse.T)
+        rates = []
+        for damping in (self.viscous, self.viscous + self.coulomb / COULOMB_VELOCITY):
+            root = np.sqrt(damping)
+            values, vectors = np.linalg.eigh(root[:, None] * inverse * root[None, :])
+            rates.append((float(values[-1]), int(np.argmax(np.abs(vectors[:, -1])))))
+        return rates
+
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """qdd [rad/s^2] under the applied torque tau [N m], friction included (a copy)."""
         q_in, qd_in = np.array(q, dtype=float), np.array(qd, dtype=float)
@@ -146,6 +168,49 @@ class OdePlant(Plant):
         self.tau[:] = np.asarray(tau, dtype=float) + self.friction(qd_in)
         call(*args)
         return np.array(self.ddq)
+
+
+def check_friction_step(plant: OdePlant, name: str, joints: list[str], q0: ArrayLike, dt: float, method: str,
+                        limit: float) -> None:
+    """Refuse, before a run, an ODE plant whose viscous friction at q0 is a damper faster than
+    the integrator `method` (`damping_limit` = `limit`) can step at dt [s]: that mode grows by a
+    factor every step, and the run would diverge within milliseconds. Warn when only the smooth
+    Coulomb term's slope at rest (c / v_c) is that fast: there the joint chatters about rest at
+    about v_c instead (its dry friction is not integrated faithfully).
+
+    Args:
+        plant: The plant of the team member `name`, whose joints are `joints`.
+        q0: [rad] Where the run starts.
+        dt: [s] The step.
+        method: The integrator's name.
+        limit: Its `damping_limit`.
+
+    Raises:
+        ConfigurationError: Named by robot and joint, with the rate and the step that would do.
+    """
+    if not (np.any(plant.viscous) or np.any(plant.coulomb)):
+        return
+    (viscous, joint), (smooth, coulomb_joint) = plant.damping_rates(q0)
+    names = joints
+    if viscous * dt > limit:
+        b = float(plant.viscous[joint])
+        raise ConfigurationError(
+            f"robot '{name}': the plant's viscous friction is a damper of rate {viscous:.3g} 1/s at q0 (joint "
+            f"'{names[joint]}', b = {b:g} N m s/rad), and {method} at dt = {dt:g} s integrates dampers below "
+            f"{limit / dt:.3g} 1/s: the run would diverge. Give dt <= {limit / viscous:.2g} s or less "
+            "viscous_friction on that joint (its inertia at q0 is what makes the damper fast)", robot=name,
+            joint=names[joint], key="viscous_friction", value=b)
+    if smooth * dt > limit:
+        c = float(plant.coulomb[coulomb_joint])
+        warnings.warn(DiscreteTimeWarning(
+            f"robot '{name}': the plant's smooth Coulomb friction at rest (c / v_c, v_c = {COULOMB_VELOCITY:g} "
+            f"rad/s) is a damper of rate {smooth:.3g} 1/s at q0 (joint '{names[coulomb_joint]}', c = {c:g} N m), "
+            f"beyond the {limit / dt:.3g} 1/s that {method} at dt = {dt:g} s integrates: near rest that joint "
+            f"chatters at about v_c and its dry friction is not simulated faithfully. Give dt <= "
+            f"{limit / smooth:.2g} s, less coulomb_friction on it, or a MuJoCo plant (plant = \"mujoco\": its "
+            "frictionloss is a constraint of the solver, not a smooth term)", robot=name,
+            joint=names[coulomb_joint], value=c),
+            stacklevel=3)
 
 
 class SteppedPlant(Plant):
