@@ -9,6 +9,7 @@ Add a method by subclassing `Integrator` with its tableau.
 
 from __future__ import annotations
 
+import functools
 from abc import ABC
 
 import numpy as np
@@ -61,21 +62,28 @@ class Integrator(ABC):
         """The largest lambda dt for which a step keeps a damper qd' = -lambda qd from growing: the
         end of the stability interval |R(-x)| <= 1, R(z) = 1 + z b^T (I - z A)^-1 1, on the negative
         real axis (RK4 2.785, Heun 2; the semi-implicit step integrates qd by explicit Euler: 2), to
-        1e-9."""
-        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
-        eye, ones = np.eye(len(b)), np.ones(len(b))
+        1e-9; computed once per tableau."""
+        return _damping_limit(self.a, self.b)
 
-        def stable(x: float) -> bool:
-            return abs(1.0 - x * float(b @ np.linalg.solve(eye + x * a, ones))) <= 1.0 + 1e-12
 
-        low = 0.0
-        while stable(low + 0.01) and low < 100.0:  # the first crossing, on a grid finer than any interval's end
-            low += 0.01
-        high = low + 0.01
-        while high - low > 1e-9:
-            middle = 0.5 * (low + high)
-            low, high = (middle, high) if stable(middle) else (low, middle)
-        return low
+@functools.cache
+def _damping_limit(a_rows: tuple[tuple[float, ...], ...], b_weights: tuple[float, ...]) -> float:
+    """`Integrator.damping_limit` of the tableau (a_rows, b_weights): a scan of |R(-x)| on a grid of
+    0.01 to its first rise above 1, then bisection."""
+    a, b = np.asarray(a_rows, dtype=float), np.asarray(b_weights, dtype=float)
+    eye, ones = np.eye(len(b)), np.ones(len(b))
+
+    def stable(x: float) -> bool:
+        return abs(1.0 - x * float(b @ np.linalg.solve(eye + x * a, ones))) <= 1.0 + 1e-12
+
+    low = 0.0
+    while stable(low + 0.01) and low < 100.0:  # the first crossing, on a grid finer than any interval's end
+        low += 0.01
+    high = low + 0.01
+    while high - low > 1e-9:
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if stable(middle) else (low, middle)
+    return low
 
 
 class RK4(Integrator):

@@ -191,25 +191,24 @@ def check_friction_step(plant: OdePlant, name: str, joints: list[str], q0: Array
     if not (np.any(plant.viscous) or np.any(plant.coulomb)):
         return
     (viscous, joint), (smooth, coulomb_joint) = plant.damping_rates(q0)
-    names = joints
     if viscous * dt > limit:
         b = float(plant.viscous[joint])
         raise ConfigurationError(
             f"robot '{name}': the plant's viscous friction is a damper of rate {viscous:.3g} 1/s at q0 (joint "
-            f"'{names[joint]}', b = {b:g} N m s/rad), and {method} at dt = {dt:g} s integrates dampers below "
+            f"'{joints[joint]}', b = {b:g} N m s/rad), and {method} at dt = {dt:g} s integrates dampers below "
             f"{limit / dt:.3g} 1/s: the run would diverge. Give dt <= {limit / viscous:.2g} s or less "
             "viscous_friction on that joint (its inertia at q0 is what makes the damper fast)", robot=name,
-            joint=names[joint], key="viscous_friction", value=b)
+            joint=joints[joint], key="viscous_friction", value=b)
     if smooth * dt > limit:
         c = float(plant.coulomb[coulomb_joint])
         warnings.warn(DiscreteTimeWarning(
             f"robot '{name}': the plant's smooth Coulomb friction at rest (c / v_c, v_c = {COULOMB_VELOCITY:g} "
-            f"rad/s) is a damper of rate {smooth:.3g} 1/s at q0 (joint '{names[coulomb_joint]}', c = {c:g} N m), "
+            f"rad/s) is a damper of rate {smooth:.3g} 1/s at q0 (joint '{joints[coulomb_joint]}', c = {c:g} N m), "
             f"beyond the {limit / dt:.3g} 1/s that {method} at dt = {dt:g} s integrates: near rest that joint "
             f"chatters at about v_c and its dry friction is not simulated faithfully. Give dt <= "
             f"{limit / smooth:.2g} s, less coulomb_friction on it, or a MuJoCo plant (plant = \"mujoco\": its "
             "frictionloss is a constraint of the solver, not a smooth term)", robot=name,
-            joint=names[coulomb_joint], value=c),
+            joint=joints[coulomb_joint], value=c),
             stacklevel=3)
 
 

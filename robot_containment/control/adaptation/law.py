@@ -341,7 +341,7 @@ class AdaptiveLaw:
         T = self.period
         paused, self._pauses = self._pauses & 1, self._pauses >> 1
         theta = self.theta if paused else self.theta + T * self.rate(q, qd, phi, zeta, zetadot)
-        self._assumed = np.array(applied, dtype=float)
+        self._assumed = np.array(applied, dtype=float)  # never written in place (`held` replaces the tuple's entry)
         work, friction = 0.0, self._A  # unused: settle forms no interval without the balance or before a run's first update
         if self.balanced:
             power = self.friction_power(qd)
@@ -349,7 +349,7 @@ class AdaptiveLaw:
                 q0, u0, power0 = self._previous
                 work = float((q - q0) @ u0)
                 friction = 0.5 * T * (power0 + power)
-            self._previous = (np.array(q, dtype=float), np.array(applied, dtype=float), power)
+            self._previous = (np.array(q, dtype=float), self._assumed, power)
         self.settle(theta, q, qd, work, friction)
 
     def held(self, applied: np.ndarray) -> None:
