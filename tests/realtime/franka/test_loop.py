@@ -218,14 +218,16 @@ def test_an_adaptive_controllers_energy_balance_does_the_work_of_the_torque_the_
     balance starts with the motion and, each period, does the work (q_k - q_k-1)^T u of the torque
     the robot reports it applied (`FrankaArm.applied_torque`: its tau_J_d plus the gravity taken off
     the command): its filtered sum B is recomputed here from the log (the computed torques would
-    give one 0.26 % off over these 0.4 s; the test fails when the loop does not pass them on)."""
+    give one 0.1-1 % off over these 0.4 s; the test fails when the loop does not pass them on). The
+    circle runs at 6 rad/s so that the rate limit acts for tens of cycles while the arm moves (at
+    1 rad/s it acted for 4-8, and the two sums came within 1e-4 of each other in some runs)."""
     from robot_containment import Adaptation
     from robot_containment.control.adaptation.law import ENERGY_FILTER
 
     with FrankaArm(simulated_arm.addresses[0], **FULL_MODEL) as arm:
         q0, _ = arm.read()
         controller = Controller(arm.robot, adaptation=Adaptation(friction="viscous+coulomb"))
-        circle = Harmonic(arm.robot.task_position(q0), [0.03, 0.03, 0.0], 1.0, [np.pi / 2, 0.0, 0.0])
+        circle = Harmonic(arm.robot.task_position(q0), [0.03, 0.03, 0.0], 6.0, [np.pi / 2, 0.0, 0.0])
         log = FrankaLoop(controller, arm, reference=circle, late_after=LATE).run(cycles=400)
     assert log.cycles == 400
     decay = np.exp(-ENERGY_FILTER * controller.control_period)
