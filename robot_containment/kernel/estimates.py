@@ -84,8 +84,9 @@ def cut_projection(gain: np.ndarray, cuts: np.ndarray, y: np.ndarray) -> tuple[n
     """The projection x of y onto the cuts c_a . y[s_a : s_a + w_a] >= d_a (rows of CUT_WIDTH as
     `ParameterBounds.cuts` writes them, width at most ten) in the metric gain^-1 (gain (p, p)
     positive definite), and its multipliers lam >= 0: x = y + gain C^T lam, lam the argmin over
-    lam >= 0 of 1/2 lam^T G lam - h^T lam, G = C gain C^T (with a ridge of 1e-14 tr G), h = d - C y,
-    by Lawson and Hanson's active set on each connected component of G (`projection.c`).
+    lam >= 0 of 1/2 lam^T G lam - h^T lam, G = C gain C^T (with a ridge of 1e-14 k G_aa on each
+    diagonal entry, k cuts), h = d - C y, by Lawson and Hanson's active set on each connected
+    component of G scaled to a unit diagonal (`projection.c`).
 
     Raises:
         RuntimeError: The active set did not converge, or a passive block of G is not positive definite.

@@ -6,7 +6,8 @@
    (at most ten), d, and its coefficients c, for the halfspace c . theta[start, start + w) >= d.
    The projection of y onto the intersection of k cuts is x = y + P C^T lam, lam the multipliers of
    the dual, argmin over lam >= 0 of 1/2 lam^T G lam - h^T lam with G = C P C^T (plus a ridge of
-   1e-14 tr G, which keeps G regular when two cuts are parallel) and h = d - C y. Cuts that P does
+   1e-14 k G_aa on each diagonal entry, which keeps G regular when two cuts are parallel) and
+   h = d - C y, solved scaled to a unit diagonal (below). Cuts that P does
    not couple (G_ab = 0, as between two bodies under a block-diagonal gain) make independent duals:
    each connected component of G is solved alone, which is exact. */
 #include "kernel.h"
@@ -132,8 +133,8 @@ static int onto_cuts(const double *P, long p, const Rows *rows, const double *cu
                      double *lam)
 {
     const size_t m = (size_t)(k > 0 ? k : 1);
-    /* PC, G, h; one component's G, h, lam; the active set's 3 m + 2 m^2; each column's rows */
-    double *work = PyMem_Malloc((p * m + 2 * m * m + 3 * m + 3 * m + 2 * m * m + 2 * m) * sizeof(double));
+    /* PC, G, h; one component's G, h, lam; the active set's 3 m + 2 m^2; each column's rows; the cuts' scales */
+    double *work = PyMem_Malloc((p * m + 2 * m * m + 3 * m + 3 * m + 2 * m * m + 3 * m) * sizeof(double));
     int *ints = PyMem_Malloc(4 * m * sizeof(int));
     if (work == NULL || ints == NULL) {
         PyMem_Free(work);
@@ -142,8 +143,8 @@ static int onto_cuts(const double *P, long p, const Rows *rows, const double *cu
         return -1;
     }
     double *PC = work, *G = PC + p * m, *h = G + m * m, *Gs = h + m, *hs = Gs + m * m, *ls = hs + m;
-    double *scratch = ls + m, *low = scratch + 3 * m + 2 * m * m, *high = low + m;  /* PC: p x k row-major; Gs, hs,
-        ls: one component's G, h, lam; P C^T's column a is zero outside the rows [low_a, high_a) */
+    double *scratch = ls + m, *low = scratch + 3 * m + 2 * m * m, *high = low + m, *unit = high + m;  /* PC: p x k
+        row-major; Gs, hs, ls: one component's G, h, lam; P C^T's column a is zero outside the rows [low_a, high_a) */
     int *parent = ints, *members = ints + m, *set = ints + 2 * m;
     memset(PC, 0, (size_t)(p * k) * sizeof(double));
     for (long a = 0; a < k; a++) {  /* P C^T's column a is zero outside the rows where P's columns of the span are not */
@@ -173,7 +174,6 @@ static int onto_cuts(const double *P, long p, const Rows *rows, const double *cu
         for (int j = 0; j < width; j++)
             cy += row[3 + j] * y[start + j];
         h[a] = row[2] - cy;
-        scale = fmax(scale, fabs(h[a]));
         for (long c = 0; c < k; c++) {
             double acc = 0.0;
             if (start < high[c] && start + width > low[c])  /* else the span of a meets no nonzero of column c */
@@ -183,8 +183,18 @@ static int onto_cuts(const double *P, long p, const Rows *rows, const double *cu
         }
         trace += G[a * k + a];
     }
+    /* Jacobi scaling: the dual of the cuts c_a / sqrt(G_aa) (the same halfspaces), so that G has a unit
+       diagonal and the ridge and the stopping tolerance weigh every cut alike however unevenly P
+       scales them (a least-squares gain spans ten decades); lam is scaled back below. */
     for (long a = 0; a < k; a++)
-        G[a * k + a] += 1e-14 * fmax(trace, 1e-300);
+        unit[a] = G[a * k + a] > 1e-300 * fmax(trace, 1e-300) ? 1.0 / sqrt(G[a * k + a]) : 1.0;
+    for (long a = 0; a < k; a++) {
+        h[a] *= unit[a];
+        scale = fmax(scale, fabs(h[a]));
+        for (long c = 0; c < k; c++)
+            G[a * k + c] *= unit[a] * unit[c];
+        G[a * k + a] += 1e-14 * (double)k;
+    }
     for (long a = 0; a < k; a++) {
         parent[a] = (int)a;
         lam[a] = 0.0;
@@ -210,7 +220,7 @@ static int onto_cuts(const double *P, long p, const Rows *rows, const double *cu
         memset(set, 0, 2 * (size_t)size * sizeof(int));
         converged = active_set(Gs, hs, ls, size, tol, scratch, set);
         for (int a = 0; a < size; a++)
-            lam[members[a]] = ls[a];
+            lam[members[a]] = ls[a] * unit[members[a]];
     }
     for (long i = 0; i < p && converged; i++) {
         double acc = y[i];

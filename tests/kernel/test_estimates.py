@@ -152,7 +152,7 @@ def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, de
         cut[3 : 3 + width] = row[start : start + width]
     x, lam = cut_projection(P, cuts, y)
     G, h = C @ P @ C.T, d - C @ y
-    G_ridged = G + 1e-14 * np.trace(G) * np.eye(size)
+    G_ridged = G + 1e-14 * size * np.diag(np.diag(G))  # the kernel's ridge: 1e-14 k on the unit-diagonal dual
     R = np.linalg.cholesky(G_ridged).T
     reference, _ = nnls(R, np.linalg.solve(R.T, h), maxiter=100 * size)
 
@@ -166,6 +166,39 @@ def test_the_cut_projection_is_the_projection_onto_the_polyhedron(seed, size, de
     assert np.all(w[lam == 0.0] <= 1e-9 * scale)
     assert np.all(np.abs(w[lam > 0.0]) <= 1e-9 * scale)
     np.testing.assert_allclose(x, y + P @ C.T @ lam, rtol=1e-10, atol=1e-10 * np.abs(y).max())
+
+
+@pytest.mark.parametrize("dense", [False, True])
+def test_the_cut_projection_meets_every_cut_when_the_gain_spans_fourteen_decades(dense):
+    """A least-squares gain on a light wrist spans ten decades and more (TIAGo's under a trusted
+    energy balance: 5e-10 to 7e3). Cuts of one entry each, x_i >= d_i with y_i < d_i, under a
+    diagonal gain from 1e3 to 1e-11: the projection is x = max(y, d) exactly, whatever the gain
+    (the oracle). With a ridge relative to the whole dual's trace the light entries moved only part
+    of the way (at 1e-11 half of it), the cut stayed violated and the adaptive law fell back on
+    its pull at every update; the dual is now scaled to a unit diagonal. `dense`: the same gain
+    rotated within each pair of entries, so that the duals couple, checked by the optimality
+    conditions instead."""
+    p = 15
+    P = np.diag(np.logspace(3, -11, p))
+    if dense:
+        for i in range(0, p - 1, 2):
+            c, s = np.cos(0.3), np.sin(0.3)
+            R = np.eye(p)
+            R[i : i + 2, i : i + 2] = [[c, -s], [s, c]]
+            P = R @ P @ R.T
+    y = np.zeros(p)
+    d = np.linspace(0.5, 1.5, p)
+    cuts = np.zeros((p, 13))
+    cuts[:, 0], cuts[:, 1], cuts[:, 2], cuts[:, 3] = np.arange(p), 1, d, 1.0
+    x, lam = cut_projection(P, cuts, y)
+    assert np.all(x >= d - 1e-9), x - d  # every cut met
+    if not dense:
+        np.testing.assert_allclose(x, np.maximum(y, d), rtol=1e-9)
+    else:
+        assert np.all(lam >= 0.0)
+        slack = x - d
+        assert np.all(np.abs(slack[lam > 0]) <= 1e-9)  # complementary slackness
+        np.testing.assert_allclose(x, y + P @ lam, rtol=1e-10, atol=1e-12)
 
 
 def test_a_cut_outside_theta_is_refused():
