@@ -130,8 +130,8 @@ def test_a_trusted_energy_balance_brings_the_hardest_arms_below_a_millimetre(nam
     """The composite law's least-squares weight is 1 / energy_noise^2. With energy_noise at 0.03 of
     its default (`default_energy_noise`: a weight about 1100 times the default's, right for this
     simulator, whose energy balance is exact) the two arms the default leaves farthest from the
-    circle (measured 12.0 and 10.5 mm) track it below 1 mm (measured 0.14 and 0.73 mm; all eleven
-    arms 0.03-0.73 mm, and 0.02-0.72 mm on two more draws of each plant). Not the default: on the
+    circle (measured 12.0 and 10.5 mm) track it below 1 mm (measured 0.31 and 0.54 mm; all eleven
+    arms 0.04-0.54 mm, and 0.02-0.72 mm on two more draws of each plant). Not the default: on the
     simulated FR3 over libfranka, whose balance is not exact, the same weight diverged (README)."""
     case = ARMS[name]
     robot = case.load(load_geometry=False)
