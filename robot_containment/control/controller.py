@@ -224,8 +224,9 @@ class Controller:
 
         Without a `q_reference` given at construction, the posture held and the default gains
         are sized at that start state (module docstring); with one they stay. The shaper (if
-        any) restarts from zero torque and the once-per-run warnings (singularity, joint and
-        velocity limits) are issued again.
+        any) restarts from zero torque, the once-per-run warnings (singularity, joint and
+        velocity limits) are issued again, and an adaptive law starts a new run (its estimates
+        kept: `AdaptiveLaw.restart`).
 
         Raises:
             StateError: `q` has the wrong size or non-finite entries.
@@ -236,6 +237,8 @@ class Controller:
             self.warned = WarningMemory()
             if q is not None:
                 self.robot.check_state(q)
+            if self.adaptive is not None:
+                self.adaptive.restart()
             return
         self.q_reference = None
         self._bind = self._start_and_bind

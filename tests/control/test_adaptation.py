@@ -159,6 +159,30 @@ def test_the_estimates_live_in_the_controllers_copy_of_the_robot():
     np.testing.assert_array_equal(controller.parameters.theta, controller.adaptive.nominal)
 
 
+def test_a_reset_restarts_the_energy_balance_with_a_fixed_q_reference_too():
+    """`Controller.reset` starts a new run: the energy balance's next interval must not join the
+    state before the reset to the one after it (a jump of the arm the held torque did no work
+    over), and a pending tracking pause does not carry over; the estimates are kept. Oracle: the
+    same controller whose law is restarted by hand (`AdaptiveLaw.restart`). Without q_reference
+    `reset(q)` always restarted it; with one it returned first."""
+    robot = paper_robot("sim_leader_1")
+    reset, restarted, neither = (_adaptive(robot) for _ in range(3))
+    before = [(np.array([0.4, 0.4, -0.4]), np.array([0.2, -0.1, 0.3])),
+              (np.array([0.41, 0.39, -0.38]), np.array([0.25, -0.15, 0.2]))]
+    after = (np.array([-0.2, 0.8, 0.1]), np.array([0.0, 0.1, -0.2]))
+    target = robot.task_position(before[0][0]) + np.array([0.05, 0.0])
+    for controller in (reset, restarted, neither):
+        for q, qd in before:
+            controller.compute(q, qd, target)
+        controller.adaptive.sent(np.full(3, 1e3))  # a pending pause of the next tracking step
+    reset.reset()
+    restarted.adaptive.restart()
+    for controller in (reset, restarted, neither):
+        controller.compute(*after, target)
+    np.testing.assert_array_equal(reset.parameters.theta, restarted.parameters.theta)
+    assert not np.allclose(neither.parameters.theta, restarted.parameters.theta, rtol=1e-9, atol=0)
+
+
 @pytest.mark.parametrize(("options", "problem"), [
     ({"gamma": True}, "gamma: expected a number"),
     ({"gamma": 0.0}, "gamma: must be > 0"),
