@@ -41,8 +41,9 @@ from ..errors import ConfigurationError, DivergenceError, ModelError, StateError
 from ..model.inertia import mass_matrix
 from ..model.loading import load_model
 from ..model.robot import Robot, as_se3
+from .integrators import RK4
 from .mujoco_urdf import rewrite_urdf, urdf_text
-from .plant import SteppedPlant, friction_coefficients
+from .plant import SteppedPlant, check_friction_step, damper_rate, friction_coefficients
 
 INTEGRATORS = ("rk4", "euler", "implicit", "implicitfast")
 
@@ -372,6 +373,30 @@ class MujocoPlant(SteppedPlant):
     def gravity(self, q: ArrayLike) -> np.ndarray:
         """MuJoCo's gravity torque G(q) (qfrc_bias at zero velocity) in our joint order [N m]."""
         return self._at(q, None, None).qfrc_bias[self._vadr].copy()
+
+    @property
+    def damping_limit(self) -> float:
+        """The largest rate x timestep of a joint damper that MuJoCo's integrator steps without
+        growth: RK4's 2.785 (explicit in damping, as the package's RK4); MuJoCo's Euler, implicit
+        and implicitfast integrate joint damping implicitly (no limit)."""
+        return RK4().damping_limit if self.integrator == "rk4" else math.inf
+
+    def damping_rates(self, q: ArrayLike) -> list[tuple[float, int]]:
+        """At rest at q [rad], (rate [1/s], joint) of the joint damping as a damper,
+        lambda_max(M^-1 diag(b)) with MuJoCo's M (armature included), then (0, 0): frictionloss is a
+        constraint of the solver, not a smooth slope (`sim.plant.check_friction_step`)."""
+        return [damper_rate(np.linalg.inv(self.mass_matrix(q)), self.viscous), (0.0, 0)]
+
+    def check_step(self, name: str, joints: list[str], q0: ArrayLike) -> None:
+        """Refuse joint damping that MuJoCo's RK4 cannot step at this timestep from q0 [rad]
+        (`sim.plant.check_friction_step`; the run would diverge within milliseconds).
+
+        Raises:
+            ConfigurationError: Named by robot and joint, with the timestep and the integrator that would do.
+        """
+        check_friction_step(self, name, joints, q0, self.timestep, f"MuJoCo's {self.integrator}", self.damping_limit,
+                            alternative=', or MuJoCo\'s implicitfast integrator (MujocoPlant(..., integrator='
+                                        '"implicitfast") from Python), which integrates the damping implicitly')
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, *, constraints: bool = False) -> np.ndarray:
         """qdd [rad/s^2] for the state (q, qd) and the torque tau [N m].

@@ -25,9 +25,11 @@ Friction, per joint, viscous b [N m s/rad] and Coulomb c [N m] (`viscous_frictio
   the smooth term as a damper of c / v_c (stiff on light links: it needs a small step), MuJoCo's
   constraint by its solver's softness. On sim_leader_1 swinging freely for 1 s (RK4, 1 ms) the
   two plants' joint angles agree to 2.6e-3 rad where the Coulomb term itself moves them by
-  0.18 rad (tests/sim/test_mujoco_plant.py). Before a run, `check_friction_step` refuses an ODE
-  plant whose viscous term is a damper faster than the integrator can step (the run would
-  diverge), and warns where the smooth Coulomb term's slope at rest is (the joint chatters).
+  0.18 rad (tests/sim/test_mujoco_plant.py). Before a run, `check_friction_step` refuses a
+  plant whose viscous term is a damper faster than its integrator can step (the run would
+  diverge: the package's integrators, and MuJoCo's RK4, step damping explicitly; MuJoCo's Euler
+  and implicit integrators do not), and warns where the smooth Coulomb term's slope at rest is
+  (the joint chatters).
 
 Kinds by name: `PLANT_KINDS` maps the names of `simulate(plant=...)`, the scenario key `plant`
 and the command's `--plant` to the plant classes (imported when used: MuJoCo only for "mujoco").
@@ -41,7 +43,7 @@ import importlib
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any, ClassVar, cast
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast
 
 import numpy as np
 import pinocchio as pin
@@ -153,13 +155,7 @@ class OdePlant(Plant):
         zero = np.zeros(self.dof)
         rest = self.forward_dynamics(q, zero, zero)
         inverse = np.column_stack([self.forward_dynamics(q, zero, unit) - rest for unit in np.eye(self.dof)])
-        inverse = 0.5 * (inverse + inverse.T)
-        rates = []
-        for damping in (self.viscous, self.viscous + self.coulomb / COULOMB_VELOCITY):
-            root = np.sqrt(damping)
-            values, vectors = np.linalg.eigh(root[:, None] * inverse * root[None, :])
-            rates.append((float(values[-1]), int(np.argmax(np.abs(vectors[:, -1])))))
-        return rates
+        return [damper_rate(inverse, self.viscous), damper_rate(inverse, self.viscous + self.coulomb / COULOMB_VELOCITY)]
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """qdd [rad/s^2] under the applied torque tau [N m], friction included (a copy)."""
@@ -170,9 +166,28 @@ class OdePlant(Plant):
         return np.array(self.ddq)
 
 
-def check_friction_step(plant: OdePlant, name: str, joints: list[str], q0: ArrayLike, dt: float, method: str,
-                        limit: float) -> None:
-    """Refuse, before a run, an ODE plant whose viscous friction at q0 is a damper faster than
+def damper_rate(inverse_mass: np.ndarray, damping: np.ndarray) -> tuple[float, int]:
+    """The fastest rate [1/s] of the joint dampers `damping` [N m s/rad] on an arm of inverse
+    mass matrix `inverse_mass` (symmetrized here), lambda_max(M^-1 diag(b)), and the joint (index)
+    whose damper that mode loads most."""
+    root = np.sqrt(damping)
+    values, vectors = np.linalg.eigh(root[:, None] * (0.5 * (inverse_mass + inverse_mass.T)) * root[None, :])
+    return float(values[-1]), int(np.argmax(np.abs(vectors[:, -1])))
+
+
+class DampedPlant(Protocol):
+    """What `check_friction_step` reads of a plant: its friction and its `damping_rates`."""
+
+    viscous: np.ndarray
+    coulomb: np.ndarray
+
+    def damping_rates(self, q: ArrayLike) -> list[tuple[float, int]]:
+        """(rate [1/s], joint) of the viscous term, then of the smooth Coulomb term's slope at rest."""
+
+
+def check_friction_step(plant: DampedPlant, name: str, joints: list[str], q0: ArrayLike, dt: float, method: str,
+                        limit: float, alternative: str = "") -> None:
+    """Refuse, before a run, a plant whose viscous friction at q0 is a damper faster than
     the integrator `method` (`damping_limit` = `limit`) can step at dt [s]: that mode grows by a
     factor every step, and the run would diverge within milliseconds. Warn when only the smooth
     Coulomb term's slope at rest (c / v_c) is that fast: there the joint chatters about rest at
@@ -184,6 +199,7 @@ def check_friction_step(plant: OdePlant, name: str, joints: list[str], q0: Array
         dt: [s] The step.
         method: The integrator's name.
         limit: Its `damping_limit`.
+        alternative: A further remedy the refusal names (such as another integrator).
 
     Raises:
         ConfigurationError: Named by robot and joint, with the rate and the step that would do.
@@ -196,8 +212,8 @@ def check_friction_step(plant: OdePlant, name: str, joints: list[str], q0: Array
         raise ConfigurationError(
             f"robot '{name}': the plant's viscous friction is a damper of rate {viscous:.3g} 1/s at q0 (joint "
             f"'{joints[joint]}', b = {b:g} N m s/rad), and {method} at dt = {dt:g} s integrates dampers below "
-            f"{limit / dt:.3g} 1/s: the run would diverge. Give dt <= {limit / viscous:.2g} s or less "
-            "viscous_friction on that joint (its inertia at q0 is what makes the damper fast)", robot=name,
+            f"{limit / dt:.3g} 1/s: the run would diverge. Give dt <= {limit / viscous:.2g} s, less "
+            f"viscous_friction on that joint (its inertia at q0 is what makes the damper fast){alternative}", robot=name,
             joint=joints[joint], key="viscous_friction", value=b)
     if smooth * dt > limit:
         c = float(plant.coulomb[coulomb_joint])
@@ -250,6 +266,14 @@ class SteppedPlant(Plant):
         Raises:
             ConfigurationError: dt is not a whole number of the plant's own steps.
             DivergenceError: The plant's state became non-finite or absurd (named).
+        """
+
+    def check_step(self, name: str, joints: list[str], q0: ArrayLike) -> None:
+        """Before a run from q0 [rad] as the team member `name` (joints `joints`): refuse a step
+        the plant cannot take (`check_friction_step`); nothing to check by default.
+
+        Raises:
+            ConfigurationError: Named by robot and joint.
         """
 
     def finish(self) -> None:

@@ -38,6 +38,8 @@ def simulate_stepping(run: Run, plants: Sequence[SteppedPlant]) -> Result:
                           balance_note="the plants integrate themselves; W and D are rectangle-rule estimates")
     views = [(engine.x[o : o + m.robot.dof], engine.x[o + m.robot.dof : o + 2 * m.robot.dof])
              for m, o in zip(team.members, engine.offsets)]
+    for plant, member in zip(plants, team.members):
+        plant.check_step(member.name, member.robot.joint_names, member.q0)
     try:
         for plant, member in zip(plants, team.members):
             plant.reset(member.q0, member.qd0)

@@ -90,3 +90,42 @@ def test_a_stiff_smooth_coulomb_term_is_warned_about_with_its_joint():
         warnings.simplefilter("always")
         _run(0.0, coulomb=0.8 * c / 1.2, duration=0.01)
     assert not [w for w in caught if "Coulomb" in str(w.message)]
+
+
+def _mujoco_run(viscous: float, integrator: str = "rk4", duration: float = 0.2):
+    from robot_containment.sim.mujoco_plant import MujocoPlant
+
+    robot = paper_robot("sim_leader_2")
+    team = Team([Leader("L", paper_controller(robot, torque_limit=20.0), Q0,
+                        reference=Harmonic.ellipse([-0.5, 0.6], [0.15, 0.1]))])
+    plant = MujocoPlant.for_robot(robot, 1e-3, viscous_friction=viscous, integrator=integrator)
+    return simulate(team, duration, 1e-3, control_period=1e-3, plants={"L": plant})
+
+
+def test_mujocos_rk4_is_held_to_the_same_damping_bound_and_its_implicit_integrators_are_not(monkeypatch):
+    """MuJoCo's RK4 steps joint damping explicitly, as the package's RK4 does (its Euler and
+    implicitfast do not): the rate is lambda_max(M^-1 diag(b)) with MuJoCo's own M (scipy's
+    generalized eigenvalues), at 0.9 of RK4's bound a run completes, at 1.1 it is refused naming
+    the robot, the joint and implicitfast, and with the check taken out it diverges; implicitfast
+    runs three times beyond the bound."""
+    pytest.importorskip("mujoco")
+    from robot_containment.sim.mujoco_plant import MujocoPlant
+
+    robot = paper_robot("sim_leader_2")
+    unit = MujocoPlant.for_robot(robot, 1e-3, viscous_friction=1.0)
+    (rate, _), (smooth, _) = unit.damping_rates(Q0)
+    assert rate == pytest.approx(scipy.linalg.eigh(np.eye(3), unit.mass_matrix(Q0), eigvals_only=True)[-1], rel=1e-9)
+    assert smooth == 0.0  # frictionloss is the solver's constraint, not a smooth slope
+    limit = INTEGRATORS["rk4"]().damping_limit
+    assert unit.damping_limit == limit
+    inside = _mujoco_run(0.9 * limit / 1e-3 / rate)
+    assert np.all(np.isfinite(inside.robots[0].q))
+    outside = 1.1 * limit / 1e-3 / rate
+    with pytest.raises(ConfigurationError, match=r"robot 'L': .*MuJoCo's rk4 .*implicitfast") as error:
+        _mujoco_run(outside)
+    assert error.value.robot == "L" and error.value.key == "viscous_friction" and error.value.joint in robot.joint_names
+    implicit = _mujoco_run(3 * outside, integrator="implicitfast")
+    assert np.all(np.isfinite(implicit.robots[0].q)) and np.abs(implicit.robots[0].qd).max() < 50.0
+    monkeypatch.setattr(MujocoPlant, "check_step", lambda *args: None)
+    with pytest.raises(DivergenceError):
+        _mujoco_run(outside)
