@@ -3,7 +3,9 @@
 Per robot of the scenario, at its q0 and with the controller the scenario builds
 (`analysis/pose.py`): the verdict ("fine", "cannot hold: joint ... needs 43 > 30 N m", "near
 singular", "at a limit", ...), then gravity against the bound B per joint, the manipulability
-against the damping threshold, the nearest joint limit and the bound (10) margin. The robots of a
+against the damping threshold, the nearest joint limit and the bound (10) margin, and whether the
+run could step its plant's friction at the scenario's dt (`sim.plant.check_plant_step`, the check
+the run makes: "plant: fine", "plant: refused: ...", "plant: warning: ..."). The robots of a
 scenario on Frankas (`plant = "franka"`) are checked at the state they report (connected, read
 once, released: they do not move). `run` prints
 the verdict of every robot that is not fine, one line each, before it runs (`pose_lines`).
@@ -13,24 +15,52 @@ from __future__ import annotations
 
 import argparse
 import warnings
+from collections.abc import Mapping
 
 from ..analysis.pose import check_pose
-from ..scenario.loading import load_scenario
+from ..errors import ConfigurationError, DiscreteTimeWarning
+from ..scenario.loading import Scenario, load_scenario
 from ..scenario.specs import FRANKA
+from ..sim.integrators import make_integrator
+from ..sim.plant import check_plant_step, team_plants
 from ..team.graph import Team
 from .exits import EXIT_OK
 
 
-def pose_lines(team: Team, *, all_lines: bool = False) -> list[str]:
-    """The pose check of every member at its q0: the full report (`all_lines`), or one line
-    "check: <robot>: <verdict>" per member that is not fine."""
+def pose_lines(team: Team, *, all_lines: bool = False, plants: Mapping[str, str] | None = None) -> list[str]:
+    """The pose check of every member at its q0: the full report (`all_lines`, each member's
+    followed by its line of `plants`, if any: `plant_lines`), or one line "check: <robot>:
+    <verdict>" per member that is not fine."""
     lines: list[str] = []
     for member in team.members:
         report = check_pose(member.controller, member.q0)
         if all_lines:
             lines += [f"{member.name} ({member.role}): {report.verdict}", *report.lines()[1:]]
+            if plants and member.name in plants:
+                lines.append(f"  {plants[member.name]}")
         elif not report.fine:
             lines.append(f"check: {member.name}: {report.verdict}")
+    return lines
+
+
+def plant_lines(scenario: Scenario, team: Team) -> dict[str, str]:
+    """Per member of `team` (built from `scenario`), its plant against the scenario's step:
+    "plant: fine (<kind>, <integrator> at dt = ...)", "plant: refused: <the run's error>" or
+    "plant: warning: <the run's warning>" (`sim.plant.check_plant_step`)."""
+    integrator = make_integrator(scenario.integrator)
+    plants = team_plants(team, scenario.build_plants(team), scenario.plant, scenario.dt)
+    lines = {}
+    for member, plant in zip(team.members, plants):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", DiscreteTimeWarning)
+            try:
+                check_plant_step(plant, member.name, member.robot.joint_names, member.q0, scenario.dt, integrator)
+            except ConfigurationError as exc:
+                lines[member.name] = f"plant: refused: {exc}"
+                continue
+        found = [str(w.message) for w in caught if issubclass(w.category, DiscreteTimeWarning)]
+        lines[member.name] = (f"plant: warning: {found[0]}" if found else
+                              f"plant: fine ({plant.kind}, {integrator.name} at dt = {scenario.dt:g} s)")
     return lines
 
 
@@ -49,8 +79,9 @@ def check(args: argparse.Namespace) -> int:
             team = measured_team(scenario)
         else:
             team = scenario.build_team()
+        plants = {} if scenario.plant == FRANKA else plant_lines(scenario, team)  # a Franka is its own plant
     where = "the state its robot reports" if scenario.plant == FRANKA else "its q0"
     print(f"{scenario.name}: {len(team.members)} robot{'s' * (len(team.members) != 1)}, each at {where}")
-    for line in pose_lines(team, all_lines=True):
+    for line in pose_lines(team, all_lines=True, plants=plants):
         print(line)
     return EXIT_OK

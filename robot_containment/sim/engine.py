@@ -35,7 +35,7 @@ from . import diagnosis
 from .adaptive import AdaptiveMember, adaptive_law
 from .integrators import Integrator, make_integrator
 from .options import check_sampled
-from .plant import COULOMB_VELOCITY, OdePlant, PinocchioPlant, Plant, check_friction_step
+from .plant import COULOMB_VELOCITY, OdePlant, PinocchioPlant, Plant, check_plant_step
 from .result import RobotLog
 
 if TYPE_CHECKING:
@@ -91,10 +91,8 @@ class TeamEngine:
                       shaping=any(m.controller.shaping is not None for m in members),
                       estimated=team.leader_acceleration == "estimated")
         self.plants = list(plants) if plants is not None else [PinocchioPlant.from_robot(m.robot) for m in members]
-        limit = self.integrator.damping_limit
         for member, plant in zip(members, self.plants):
-            check_friction_step(plant, member.name, member.robot.joint_names, member.q0, self.dt,
-                                self.integrator.name, limit)
+            check_plant_step(plant, member.name, member.robot.joint_names, member.q0, self.dt, self.integrator)
         offsets, offset = [], 0
         for member in members:
             offsets.append(offset)

@@ -56,6 +56,7 @@ from ..validate import per_entry
 if TYPE_CHECKING:
     from ..model.robot import Robot
     from ..team.graph import Team
+    from .integrators import Integrator
 
 COULOMB_VELOCITY = 1e-2  # [rad/s] v_c of the smooth Coulomb friction
 
@@ -226,6 +227,22 @@ def check_friction_step(plant: DampedPlant, name: str, joints: list[str], q0: Ar
             "frictionloss is a constraint of the solver, not a smooth term)", robot=name,
             joint=joints[coulomb_joint], value=c),
             stacklevel=3)
+
+
+def check_plant_step(plant: Plant, name: str, joints: list[str], q0: ArrayLike, dt: float,
+                     integrator: Integrator) -> None:
+    """Before a run from q0 [rad] of the team member `name` (joints `joints`): an ODE plant's
+    friction against the package's `integrator` at the step dt [s] (`check_friction_step`), a
+    stepped plant against its own step (`SteppedPlant.check_step`). The simulation engine, the
+    stepping loop and the `check` command call this one rule.
+
+    Raises:
+        ConfigurationError: Named by robot and joint.
+    """
+    if isinstance(plant, OdePlant):
+        check_friction_step(plant, name, joints, q0, dt, integrator.name, integrator.damping_limit)
+    elif isinstance(plant, SteppedPlant):
+        plant.check_step(name, joints, q0)
 
 
 class SteppedPlant(Plant):

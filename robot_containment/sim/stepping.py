@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from ..kernel.binding import MODE_HOLD
 from .engine import TeamEngine
+from .plant import check_plant_step
 from .result import Result
 
 if TYPE_CHECKING:
@@ -39,7 +40,7 @@ def simulate_stepping(run: Run, plants: Sequence[SteppedPlant]) -> Result:
     views = [(engine.x[o : o + m.robot.dof], engine.x[o + m.robot.dof : o + 2 * m.robot.dof])
              for m, o in zip(team.members, engine.offsets)]
     for plant, member in zip(plants, team.members):
-        plant.check_step(member.name, member.robot.joint_names, member.q0)
+        check_plant_step(plant, member.name, member.robot.joint_names, member.q0, dt, engine.integrator)
     try:
         for plant, member in zip(plants, team.members):
             plant.reset(member.q0, member.qd0)

@@ -10,6 +10,8 @@ from helpers import REPO
 from robot_containment import cli
 from robot_containment.analysis.pose import PROBLEMS, check_pose
 from robot_containment.scenario.loading import load_scenario, shipped_scenarios
+from robot_containment.sim.integrators import INTEGRATORS
+from robot_containment.sim.plant import PinocchioPlant
 
 VERDICT = re.compile(r"^(?P<name>\S+) \((?P<role>leader|follower)\): (?P<verdict>.+)$")
 SCENARIOS = [s for s in sorted(str(p) for p in shipped_scenarios().values()) + sorted(str(p) for p in (REPO / "examples").glob(
@@ -94,3 +96,42 @@ def test_check_of_a_missing_scenario_is_one_line(capsys):
     assert cli.main(["check", "no-such-scenario"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ")
+
+
+def _one_arm(viscous: float) -> str:
+    return f"""
+name = "one-arm"
+duration = 0.05
+
+[[leaders]]
+name = "L"
+urdf = "sim_leader_2.urdf"
+task_frame = "tip"
+task_axes = "xz"
+q0 = [0.4, -0.3, 0.8]
+reference = {{ type = "constant", point = "start" }}
+plant = {{ viscous_friction = {viscous!r} }}
+"""
+
+
+def test_check_says_what_the_run_refuses_of_a_plant_that_the_step_cannot_integrate(tmp_path, capsys):
+    """The plant's friction against the step is one rule (`sim.plant.check_plant_step`): `check`
+    prints the refusal the run then exits with, and "plant: fine" just inside the bound (RK4's
+    2.785 over lambda_max(M^-1 diag(b)) at q0, `PinocchioPlant.damping_rates`). Before, `check`
+    said "fine" of an arm whose run was refused."""
+    robot = load_scenario(_write(tmp_path / "unit.toml", _one_arm(1.0))).build_team().members[0].robot
+    unit = PinocchioPlant(robot.model, name="L", viscous_friction=1.0).damping_rates([0.4, -0.3, 0.8])[0][0]
+    bound = INTEGRATORS["rk4"]().damping_limit / 1e-3 / unit
+    inside, outside = _write(tmp_path / "inside.toml", _one_arm(0.9 * bound)), _write(tmp_path / "out.toml", _one_arm(1.1 * bound))
+    assert cli.main(["check", inside]) == 0
+    assert "  plant: fine (pinocchio, rk4 at dt = 0.001 s)" in capsys.readouterr().out.splitlines()
+    assert cli.main(["check", outside]) == 0
+    refused = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  plant: ")]
+    assert len(refused) == 1 and refused[0].startswith("  plant: refused: robot 'L': the plant's viscous friction")
+    assert cli.main(["run", outside, "--no-plots", "--out", str(tmp_path / "r")]) == 2
+    assert refused[0].removeprefix("  plant: refused: ") in capsys.readouterr().err
+
+
+def _write(path, text: str) -> str:
+    path.write_text(text)
+    return str(path)

@@ -73,7 +73,7 @@ def test_viscous_friction_beyond_the_steps_interval_is_refused_and_would_diverge
     with pytest.raises(ConfigurationError, match=r"robot 'L': the plant's viscous friction .*\(joint '") as error:
         _run(b_outside)
     assert error.value.robot == "L" and error.value.key == "viscous_friction" and error.value.joint is not None
-    monkeypatch.setattr("robot_containment.sim.engine.check_friction_step", lambda *args: None)
+    monkeypatch.setattr("robot_containment.sim.engine.check_plant_step", lambda *args: None)
     with pytest.raises(DivergenceError):
         _run(b_outside)
 
