@@ -337,14 +337,22 @@ class MujocoPlant(SteppedPlant):
             DivergenceError: MuJoCo reported a bad (non-finite or huge) state and reset itself.
         """
         n = validate.integer(n, "n", minimum=1)
-        mj_step, model, data = self._mj.mj_step, self.model, self.data
-        for _ in range(int(n)):
-            mj_step(model, data)
+        mujoco = self._mj
+        mj_step, model, data = mujoco.mj_step, self.model, self.data
+        heard: list[str] = []
+        previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(heard.append)  # MuJoCo's own handler appends to MUJOCO_LOG.TXT in the working directory
+        try:
+            for _ in range(int(n)):
+                mj_step(model, data)
+        finally:
+            mujoco.set_mju_user_warning(previous)
         if self._warning_count() != self._warnings:
             self._warnings = self._warning_count()
+            said = f" (MuJoCo: {heard[0]})" if heard else ""
             raise DivergenceError(
                 f"plant '{self.name}': MuJoCo found a non-finite or too large state near t = {self.time:.4f} s and "
-                "reset its data; the torques or the timestep are too large for this arm", robot=self.name)
+                f"reset its data{said}; the torques or the timestep are too large for this arm", robot=self.name)
 
     def _warning_count(self) -> int:
         w = self._mj.mjtWarning

@@ -102,12 +102,13 @@ def _mujoco_run(viscous: float, integrator: str = "rk4", duration: float = 0.2):
     return simulate(team, duration, 1e-3, control_period=1e-3, plants={"L": plant})
 
 
-def test_mujocos_rk4_is_held_to_the_same_damping_bound_and_its_implicit_integrators_are_not(monkeypatch):
+def test_mujocos_rk4_is_held_to_the_same_damping_bound_and_its_implicit_integrators_are_not(monkeypatch, tmp_path):
     """MuJoCo's RK4 steps joint damping explicitly, as the package's RK4 does (its Euler and
     implicitfast do not): the rate is lambda_max(M^-1 diag(b)) with MuJoCo's own M (scipy's
     generalized eigenvalues), at 0.9 of RK4's bound a run completes, at 1.1 it is refused naming
-    the robot, the joint and implicitfast, and with the check taken out it diverges; implicitfast
-    runs three times beyond the bound."""
+    the robot, the joint and implicitfast, and with the check taken out it diverges (MuJoCo's
+    warning in the error, not in a MUJOCO_LOG.TXT of the working directory, and the user's own
+    warning handler left as it was); implicitfast runs three times beyond the bound."""
     pytest.importorskip("mujoco")
     from robot_containment.sim.mujoco_plant import MujocoPlant
 
@@ -127,5 +128,14 @@ def test_mujocos_rk4_is_held_to_the_same_damping_bound_and_its_implicit_integrat
     implicit = _mujoco_run(3 * outside, integrator="implicitfast")
     assert np.all(np.isfinite(implicit.robots[0].q)) and np.abs(implicit.robots[0].qd).max() < 50.0
     monkeypatch.setattr(MujocoPlant, "check_step", lambda *args: None)
-    with pytest.raises(DivergenceError):
-        _mujoco_run(outside)
+    monkeypatch.chdir(tmp_path)
+    mujoco = pytest.importorskip("mujoco")
+    theirs: list[str] = []
+    mujoco.set_mju_user_warning(theirs.append)  # a handler of the user's own
+    try:
+        with pytest.raises(DivergenceError, match=r"\(MuJoCo: Nan, Inf or huge value in QACC"):
+            _mujoco_run(outside)
+        assert mujoco.get_mju_user_warning() == theirs.append and theirs == []  # restored, and not called
+    finally:
+        mujoco.set_mju_user_warning(None)
+    assert list(tmp_path.iterdir()) == []  # MuJoCo's default handler would append to MUJOCO_LOG.TXT here
