@@ -12,8 +12,9 @@ franky-sim's posture. Needs the extra: pip install '.[franka]'.
    joints' friction too (`Adaptation(friction="viscous+coulomb")`, rotor inertia estimated where the
    model lacks it), as the gradient law alone (identification=False: franky-sim's joints have dry
    friction, which the energy balance's smooth friction power misstates, so the least-squares term
-   biases the estimates), and as the default composite law. RMS error over [1 s, end] and over the
-   last 2 s, cycles per wall second, robot
+   biases the estimates), and as the default composite law. RMS error over [1 s, end], over the
+   second half (10-20 s in a 20 s run, the window of the eleven arms' table) and over the last 2 s,
+   cycles per wall second, robot
    states without a command of ours, the largest rate of the command the robot applied.
 The containment numbers come from examples/franka/franka_team.py (it prints them).
 """
@@ -56,6 +57,7 @@ def circle(options: dict, hold_start: bool, seconds: float, adaptation: Adaptati
     error = np.linalg.norm(X - np.array([reference.sample(t)[0] for t in log.t]), axis=1)
     summary = log.summary()
     return {"rms": float(np.sqrt(np.mean(error[log.t >= 1.0] ** 2))),
+            "rms_half": float(np.sqrt(np.mean(error[log.t >= 0.5 * seconds] ** 2))),
             "rms_late": float(np.sqrt(np.mean(error[log.t >= log.t[-1] - 2.0] ** 2))),
             "wall_rate": summary["cycles_per_wall_second"],
             "skipped": summary["skipped_states"], "periods": log.deadlines,
@@ -68,14 +70,15 @@ def main() -> None:
     parser.add_argument("--rows", nargs="*", type=int, help="only these rows (0-based)")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
-    print("| 3 cm circle, one FR3 | RMS error over [1 s, end] [mm] | over the last 2 s [mm] | cycles per wall second | "
-          "states without a command | largest rate of the applied command [N m/s] |")
-    print("|---|---|---|---|---|---|")
+    print("| 3 cm circle, one FR3 | RMS error over [1 s, end] [mm] | over the second half [mm] | over the last 2 s [mm] | "
+          "cycles per wall second | states without a command | largest rate of the applied command [N m/s] |")
+    print("|---|---|---|---|---|---|---|")
     for index, (label, (options, hold_start, adaptation)) in enumerate(VARIANTS.items()):
         if args.rows and index not in args.rows:
             continue
         row = circle(options, hold_start, args.seconds, adaptation)
-        print(f"| {label} | {row['rms'] * 1e3:.1f} | {row['rms_late'] * 1e3:.1f} | {row['wall_rate']:.0f} | "
+        print(f"| {label} | {row['rms'] * 1e3:.1f} | {row['rms_half'] * 1e3:.1f} | {row['rms_late'] * 1e3:.1f} | "
+              f"{row['wall_rate']:.0f} | "
               f"{row['skipped']} of {row['periods']} | {row['max_rate']:.0f} |", flush=True)
 
 if __name__ == "__main__":
