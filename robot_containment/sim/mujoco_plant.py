@@ -340,19 +340,24 @@ class MujocoPlant(SteppedPlant):
         mujoco = self._mj
         mj_step, model, data = mujoco.mj_step, self.model, self.data
         heard: list[str] = []
+        start, taken = self.time, 0
         previous = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(heard.append)  # MuJoCo's own handler appends to MUJOCO_LOG.TXT in the working directory
         try:
-            for _ in range(int(n)):
+            while taken < n:
                 mj_step(model, data)
+                taken += 1
+                if heard and self._warning_count() != self._warnings:  # diverged: MuJoCo reset its data
+                    break
         finally:
             mujoco.set_mju_user_warning(previous)
         if self._warning_count() != self._warnings:
             self._warnings = self._warning_count()
             said = f" (MuJoCo: {heard[0]})" if heard else ""
-            raise DivergenceError(
-                f"plant '{self.name}': MuJoCo found a non-finite or too large state near t = {self.time:.4f} s and "
-                f"reset its data{said}; the torques or the timestep are too large for this arm", robot=self.name)
+            raise DivergenceError(  # MuJoCo's reset set its clock back: the time is the step's
+                f"plant '{self.name}': MuJoCo found a non-finite or too large state near t = "
+                f"{start + taken * self.timestep:.4f} s and reset its data{said}; the torques or the timestep are too "
+                "large for this arm", robot=self.name)
 
     def _warning_count(self) -> int:
         w = self._mj.mjtWarning
@@ -404,7 +409,8 @@ class MujocoPlant(SteppedPlant):
         """
         check_friction_step(self, name, joints, q0, self.timestep, f"MuJoCo's {self.integrator}", self.damping_limit,
                             alternative=', or MuJoCo\'s implicitfast integrator (MujocoPlant(..., integrator='
-                                        '"implicitfast") from Python), which integrates the damping implicitly')
+                                        '"implicitfast") from Python), which integrates the damping implicitly',
+                            step="timestep (a scenario's dt)")
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, *, constraints: bool = False) -> np.ndarray:
         """qdd [rad/s^2] for the state (q, qd) and the torque tau [N m].

@@ -40,6 +40,7 @@ entry there.
 from __future__ import annotations
 
 import importlib
+import math
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
@@ -187,7 +188,7 @@ class DampedPlant(Protocol):
 
 
 def check_friction_step(plant: DampedPlant, name: str, joints: list[str], q0: ArrayLike, dt: float, method: str,
-                        limit: float, alternative: str = "") -> None:
+                        limit: float, alternative: str = "", step: str = "dt") -> None:
     """Refuse, before a run, a plant whose viscous friction at q0 is a damper faster than
     the integrator `method` (`damping_limit` = `limit`) can step at dt [s]: that mode grows by a
     factor every step, and the run would diverge within milliseconds. Warn when only the smooth
@@ -201,6 +202,7 @@ def check_friction_step(plant: DampedPlant, name: str, joints: list[str], q0: Ar
         method: The integrator's name.
         limit: Its `damping_limit`.
         alternative: A further remedy the refusal names (such as another integrator).
+        step: The name of the step in the remedy (a MuJoCo plant's is its `timestep`).
 
     Raises:
         ConfigurationError: Named by robot and joint, with the rate and the step that would do.
@@ -208,24 +210,28 @@ def check_friction_step(plant: DampedPlant, name: str, joints: list[str], q0: Ar
     if not (np.any(plant.viscous) or np.any(plant.coulomb)):
         return
     (viscous, joint), (smooth, coulomb_joint) = plant.damping_rates(q0)
+
+    def finer(rate: float) -> str:  # a step that divides dt (so every duration and control period dt did)
+        k = math.ceil(rate * dt / limit * (1 + 1e-12))
+        return f"{step} = {dt / k:.6g} s ({dt:g} / {k}) or less"
+
     if viscous * dt > limit:
         b = float(plant.viscous[joint])
         raise ConfigurationError(
             f"robot '{name}': the plant's viscous friction is a damper of rate {viscous:.3g} 1/s at q0 (joint "
-            f"'{joints[joint]}', b = {b:g} N m s/rad), and {method} at dt = {dt:g} s integrates dampers below "
-            f"{limit / dt:.3g} 1/s: the run would diverge. Give dt <= {limit / viscous:.2g} s, less "
-            f"viscous_friction on that joint (its inertia at q0 is what makes the damper fast){alternative}", robot=name,
+            f"'{joints[joint]}', b = {b:g} N m s/rad), and {method} at {step} = {dt:g} s integrates dampers below "
+            f"{limit / dt:.3g} 1/s: the run would diverge. Give {finer(viscous)}, less viscous_friction on that "
+            f"joint (its inertia at q0 is what makes the damper fast){alternative}", robot=name,
             joint=joints[joint], key="viscous_friction", value=b)
     if smooth * dt > limit:
         c = float(plant.coulomb[coulomb_joint])
         warnings.warn(DiscreteTimeWarning(
             f"robot '{name}': the plant's smooth Coulomb friction at rest (c / v_c, v_c = {COULOMB_VELOCITY:g} "
             f"rad/s) is a damper of rate {smooth:.3g} 1/s at q0 (joint '{joints[coulomb_joint]}', c = {c:g} N m), "
-            f"beyond the {limit / dt:.3g} 1/s that {method} at dt = {dt:g} s integrates: near rest that joint "
-            f"chatters at about v_c and its dry friction is not simulated faithfully. Give dt <= "
-            f"{limit / smooth:.2g} s, less coulomb_friction on it, or a MuJoCo plant (plant = \"mujoco\": its "
-            "frictionloss is a constraint of the solver, not a smooth term)", robot=name,
-            joint=joints[coulomb_joint], value=c),
+            f"beyond the {limit / dt:.3g} 1/s that {method} at {step} = {dt:g} s integrates: near rest that joint "
+            f"chatters at about v_c and its dry friction is not simulated faithfully. Give {finer(smooth)}, less "
+            "coulomb_friction on it, or a MuJoCo plant (plant = \"mujoco\" with a control_period: its frictionloss "
+            "is a constraint of the solver, not a smooth term)", robot=name, joint=joints[coulomb_joint], value=c),
             stacklevel=3)
 
 

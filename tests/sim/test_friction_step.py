@@ -6,6 +6,7 @@ outside the bound."""
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -73,6 +74,9 @@ def test_viscous_friction_beyond_the_steps_interval_is_refused_and_would_diverge
     with pytest.raises(ConfigurationError, match=r"robot 'L': the plant's viscous friction .*\(joint '") as error:
         _run(b_outside)
     assert error.value.robot == "L" and error.value.key == "viscous_friction" and error.value.joint is not None
+    finer = re.search(r"Give dt = ([0-9.e-]+) s \(0\.001 / (\d+)\) or less", str(error.value))
+    assert finer and float(finer[1]) == pytest.approx(1e-3 / int(finer[2]))
+    assert np.all(np.isfinite(_run(b_outside, dt=float(finer[1])).robots[0].q))  # the step it names runs
     monkeypatch.setattr("robot_containment.sim.engine.check_plant_step", lambda *args: None)
     with pytest.raises(DivergenceError):
         _run(b_outside)
@@ -133,8 +137,10 @@ def test_mujocos_rk4_is_held_to_the_same_damping_bound_and_its_implicit_integrat
     theirs: list[str] = []
     mujoco.set_mju_user_warning(theirs.append)  # a handler of the user's own
     try:
-        with pytest.raises(DivergenceError, match=r"\(MuJoCo: Nan, Inf or huge value in QACC"):
+        with pytest.raises(DivergenceError, match=r"\(MuJoCo: Nan, Inf or huge value in QACC") as diverged:
             _mujoco_run(outside)
+        said = re.search(r"near t = ([0-9.]+) s .*Time = ([0-9.]+)\.", str(diverged.value))
+        assert said and float(said[1]) == pytest.approx(float(said[2]) + 1e-3, abs=2e-4)  # the step's time, not 0 after the reset
         assert mujoco.get_mju_user_warning() == theirs.append and theirs == []  # restored, and not called
     finally:
         mujoco.set_mju_user_warning(None)
