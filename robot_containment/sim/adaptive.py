@@ -49,7 +49,9 @@ PERIOD_TOLERANCE = 1e-12  # relative: the simulation's control period is the con
 
 
 def adaptive_law(member: Member, control_period: float | None, integrated: bool) -> AdaptiveLaw:
-    """The started adaptive law of `member`, checked against the simulation's control period.
+    """The started adaptive law of `member`, checked against the simulation's control period,
+    restarted for the run (`AdaptiveLaw.restart`: the estimates and the gain are kept; an energy
+    balance interval or a tracking pause left by an earlier run of the same controller is not).
 
     Args:
         member: The adapting member.
@@ -66,6 +68,7 @@ def adaptive_law(member: Member, control_period: float | None, integrated: bool)
     assert law is not None, "the member's controller adapts and was started by its Member"
     if control_period is None:
         if integrated:
+            law.restart()
             return law
         raise ConfigurationError(
             f"robot '{member.name}' adapts its model, and its estimates are updated at control instants: give "
@@ -77,6 +80,7 @@ def adaptive_law(member: Member, control_period: float | None, integrated: bool)
             f"{law.period:g} s, for which the adaptive law is sized; give Controller(..., control_period="
             f"{control_period:g}) or control_period={law.period:g}", robot=member.name, key="control_period",
             value=control_period)
+    law.restart()
     return law
 
 

@@ -151,3 +151,19 @@ def test_under_continuous_control_the_estimates_are_integrated_and_v_a_decreases
                        plants={"L": heavier_plant(ctrl)}).robots[0]
     assert float(np.sqrt(np.mean(np.sum(tracked.e[-2001:] ** 2, axis=1)))) < 1e-4
     assert tracked.adaptation.inside.all()
+
+
+def test_a_second_run_of_the_same_controller_starts_its_energy_balance_afresh():
+    """`simulate` starts a run at q0: the energy balance's first interval must not join the first
+    run's end state to it (the arm did not move there under the held torque). A second run of the
+    same controller keeps the estimates and the gain and equals, torque for torque, the run after
+    a restart by hand (`AdaptiveLaw.restart`); before, it took that interval in (its first update
+    differed, and with it every torque after)."""
+    again, by_hand = controller(Adaptation()), controller(Adaptation())
+    for ctrl in (again, by_hand):
+        run(ctrl, 0.3)
+    by_hand.adaptive.restart()
+    np.testing.assert_array_equal(again.parameters.theta, by_hand.parameters.theta)  # the first runs were the same
+    second, restarted = run(again, 0.1), run(by_hand, 0.1)
+    np.testing.assert_array_equal(second.tau_applied, restarted.tau_applied)
+    np.testing.assert_array_equal(again.parameters.theta, by_hand.parameters.theta)
