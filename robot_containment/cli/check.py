@@ -14,6 +14,7 @@ the verdict of every robot that is not fine, one line each, before it runs (`pos
 from __future__ import annotations
 
 import argparse
+import sys
 import warnings
 from collections.abc import Mapping
 
@@ -24,20 +25,19 @@ from ..scenario.specs import FRANKA
 from ..sim.integrators import make_integrator
 from ..sim.plant import check_plant_step, team_plants
 from ..team.graph import Team
-from .exits import EXIT_OK
+from .exits import EXIT_OK, EXIT_USAGE
 
 
 def pose_lines(team: Team, *, all_lines: bool = False, plants: Mapping[str, str] | None = None) -> list[str]:
     """The pose check of every member at its q0: the full report (`all_lines`, each member's
-    followed by its line of `plants`, if any: `plant_lines`), or one line "check: <robot>:
+    line of `plants` under its verdict, if any: `plant_lines`), or one line "check: <robot>:
     <verdict>" per member that is not fine."""
     lines: list[str] = []
     for member in team.members:
         report = check_pose(member.controller, member.q0)
         if all_lines:
-            lines += [f"{member.name} ({member.role}): {report.verdict}", *report.lines()[1:]]
-            if plants and member.name in plants:
-                lines.append(f"  {plants[member.name]}")
+            plant = [f"  {plants[member.name]}"] if plants and member.name in plants else []
+            lines += [f"{member.name} ({member.role}): {report.verdict}", *plant, *report.lines()[1:]]
         elif not report.fine:
             lines.append(f"check: {member.name}: {report.verdict}")
     return lines
@@ -65,7 +65,8 @@ def plant_lines(scenario: Scenario, team: Team) -> dict[str, str]:
 
 
 def check(args: argparse.Namespace) -> int:
-    """Print the pose check of every robot of the scenario; returns EXIT_OK.
+    """Print the pose check of every robot of the scenario; returns EXIT_OK, or EXIT_USAGE when a
+    robot's plant is refused (its run would be, with the same message).
 
     Raises:
         RobotContainmentError: The scenario cannot be read or built (the caller prints it, exit 2).
@@ -84,4 +85,8 @@ def check(args: argparse.Namespace) -> int:
     print(f"{scenario.name}: {len(team.members)} robot{'s' * (len(team.members) != 1)}, each at {where}")
     for line in pose_lines(team, all_lines=True, plants=plants):
         print(line)
+    refused = [line.removeprefix("plant: refused: ") for line in plants.values() if line.startswith("plant: refused")]
+    if refused:  # the run's error, as the run would print it
+        print(f"error: {refused[0]}", file=sys.stderr)
+        return EXIT_USAGE
     return EXIT_OK

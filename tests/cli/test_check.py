@@ -116,7 +116,8 @@ plant = {{ viscous_friction = {viscous!r} }}
 
 def test_check_says_what_the_run_refuses_of_a_plant_that_the_step_cannot_integrate(tmp_path, capsys):
     """The plant's friction against the step is one rule (`sim.plant.check_plant_step`): `check`
-    prints the refusal the run then exits with, and "plant: fine" just inside the bound (RK4's
+    prints the refusal the run then exits with, under the robot's verdict, and exits as the run
+    would (2); "plant: fine" just inside the bound (RK4's
     2.785 over lambda_max(M^-1 diag(b)) at q0, `PinocchioPlant.damping_rates`). Before, `check`
     said "fine" of an arm whose run was refused."""
     robot = load_scenario(_write(tmp_path / "unit.toml", _one_arm(1.0))).build_team().members[0].robot
@@ -125,9 +126,13 @@ def test_check_says_what_the_run_refuses_of_a_plant_that_the_step_cannot_integra
     inside, outside = _write(tmp_path / "inside.toml", _one_arm(0.9 * bound)), _write(tmp_path / "out.toml", _one_arm(1.1 * bound))
     assert cli.main(["check", inside]) == 0
     assert "  plant: fine (pinocchio, rk4 at dt = 0.001 s)" in capsys.readouterr().out.splitlines()
-    assert cli.main(["check", outside]) == 0
-    refused = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  plant: ")]
+    assert cli.main(["check", outside]) == 2  # the run's exit
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert captured.err.strip().splitlines() == [f"error: {captured.out.split('plant: refused: ')[1].splitlines()[0]}"]
+    refused = [line for line in lines if line.startswith("  plant: ")]
     assert len(refused) == 1 and refused[0].startswith("  plant: refused: robot 'L': the plant's viscous friction")
+    assert lines.index(refused[0]) == lines.index("L (leader): fine") + 1  # under the verdict, not below the pose's lines
     assert cli.main(["run", outside, "--no-plots", "--out", str(tmp_path / "r")]) == 2
     assert refused[0].removeprefix("  plant: refused: ") in capsys.readouterr().err
 
