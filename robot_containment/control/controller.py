@@ -226,7 +226,7 @@ class Controller:
         are sized at that start state (module docstring); with one they stay. The shaper (if
         any) restarts from zero torque, the once-per-run warnings (singularity, joint and
         velocity limits) are issued again, and an adaptive law starts a new run (its estimates
-        kept: `AdaptiveLaw.restart`).
+        and its gain kept: `AdaptiveLaw.restart`).
 
         Raises:
             StateError: `q` has the wrong size or non-finite entries.
