@@ -217,10 +217,11 @@ def test_an_adaptive_controllers_energy_balance_does_the_work_of_the_torque_the_
     limited from the robot's own hold, and the robot adds its own gravity. The adaptive law's energy
     balance starts with the motion and, each period, does the work (q_k - q_k-1)^T u of the torque
     the robot reports it applied (`FrankaArm.applied_torque`: its tau_J_d plus the gravity taken off
-    the command): its filtered sum B is recomputed here from the log (the computed torques would
-    give one 0.1-1 % off over these 0.4 s; the test fails when the loop does not pass them on). The
-    circle runs at 6 rad/s so that the rate limit acts for tens of cycles while the arm moves (at
-    1 rad/s it acted for 4-8, and the two sums came within 1e-4 of each other in some runs)."""
+    the command): its filtered sum B is recomputed here from the log to 1e-9 (the computed torques
+    would give one 0.003-1 % off over these 0.4 s, so the test fails when the loop does not pass
+    them on; the guard below asks for 1e-6, a thousand times the tolerance, since how long the rate
+    limit acts depends on the robot's hand-over). The circle runs at 6 rad/s so that the rate limit
+    acts while the arm moves."""
     from robot_containment import Adaptation
     from robot_containment.control.adaptation.law import ENERGY_FILTER
 
@@ -243,4 +244,4 @@ def test_an_adaptive_controllers_energy_balance_does_the_work_of_the_torque_the_
     computed = filtered(lambda k: log.tau_computed[0][k - 1])
     law = controller.adaptive
     assert law._B == pytest.approx(applied, rel=1e-9, abs=1e-12)
-    assert abs(computed - applied) > 1e-4 * abs(applied), (computed, applied)
+    assert abs(computed - applied) > 1e-6 * abs(applied), (computed, applied)  # the 1e-9 above can fail
