@@ -43,13 +43,13 @@ def pose_lines(team: Team, *, all_lines: bool = False, plants: Mapping[str, str]
     return lines
 
 
-def plant_lines(scenario: Scenario, team: Team) -> dict[str, str]:
+def plant_lines(scenario: Scenario, team: Team) -> tuple[dict[str, str], list[ConfigurationError]]:
     """Per member of `team` (built from `scenario`), its plant against the scenario's step:
     "plant: fine (<kind>, <integrator> at dt = ...)", "plant: refused: <the run's error>" or
-    "plant: warning: <the run's warning>" (`sim.plant.check_plant_step`)."""
+    "plant: warning: <the run's warning>" (`sim.plant.check_plant_step`); and the refusals."""
     integrator = make_integrator(scenario.integrator)
     plants = team_plants(team, scenario.build_plants(team), scenario.plant, scenario.dt)
-    lines = {}
+    lines, refused = {}, []
     for member, plant in zip(team.members, plants):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DiscreteTimeWarning)
@@ -57,11 +57,12 @@ def plant_lines(scenario: Scenario, team: Team) -> dict[str, str]:
                 check_plant_step(plant, member.name, member.robot.joint_names, member.q0, scenario.dt, integrator)
             except ConfigurationError as exc:
                 lines[member.name] = f"plant: refused: {exc}"
+                refused.append(exc)
                 continue
         found = [str(w.message) for w in caught if issubclass(w.category, DiscreteTimeWarning)]
         lines[member.name] = (f"plant: warning: {found[0]}" if found else
                               f"plant: fine ({plant.kind}, {integrator.name} at dt = {scenario.dt:g} s)")
-    return lines
+    return lines, refused
 
 
 def check(args: argparse.Namespace) -> int:
@@ -80,12 +81,11 @@ def check(args: argparse.Namespace) -> int:
             team = measured_team(scenario)
         else:
             team = scenario.build_team()
-        plants = {} if scenario.plant == FRANKA else plant_lines(scenario, team)  # a Franka is its own plant
+        plants, refused = ({}, []) if scenario.plant == FRANKA else plant_lines(scenario, team)  # a Franka is its own plant
     where = "the state its robot reports" if scenario.plant == FRANKA else "its q0"
     print(f"{scenario.name}: {len(team.members)} robot{'s' * (len(team.members) != 1)}, each at {where}")
     for line in pose_lines(team, all_lines=True, plants=plants):
         print(line)
-    refused = [line.removeprefix("plant: refused: ") for line in plants.values() if line.startswith("plant: refused")]
     if refused:  # the run's error, as the run would print it
         print(f"error: {refused[0]}", file=sys.stderr)
         return EXIT_USAGE

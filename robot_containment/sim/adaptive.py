@@ -67,14 +67,12 @@ def adaptive_law(member: Member, control_period: float | None, integrated: bool)
     law = controller.adaptive
     assert law is not None, "the member's controller adapts and was started by its Member"
     if control_period is None:
-        if integrated:
-            law.restart()
-            return law
-        raise ConfigurationError(
-            f"robot '{member.name}' adapts its model, and its estimates are updated at control instants: give "
-            f"control_period= (the controller's, {controller.control_period:g} s) for sample-and-hold control",
-            robot=member.name, key="control_period")
-    if abs(control_period - law.period) > PERIOD_TOLERANCE * law.period:
+        if not integrated:
+            raise ConfigurationError(
+                f"robot '{member.name}' adapts its model, and its estimates are updated at control instants: give "
+                f"control_period= (the controller's, {controller.control_period:g} s) for sample-and-hold control",
+                robot=member.name, key="control_period")
+    elif abs(control_period - law.period) > PERIOD_TOLERANCE * law.period:
         raise ConfigurationError(
             f"robot '{member.name}': the simulation's control_period {control_period:g} s is not its controller's "
             f"{law.period:g} s, for which the adaptive law is sized; give Controller(..., control_period="

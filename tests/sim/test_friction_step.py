@@ -113,7 +113,7 @@ def test_mujocos_rk4_is_held_to_the_same_damping_bound_and_its_implicit_integrat
     the robot, the joint and implicitfast, and with the check taken out it diverges (MuJoCo's
     warning in the error, not in a MUJOCO_LOG.TXT of the working directory, and the user's own
     warning handler left as it was); implicitfast runs three times beyond the bound."""
-    pytest.importorskip("mujoco")
+    mujoco = pytest.importorskip("mujoco")
     from robot_containment.sim.mujoco_plant import MujocoPlant
 
     robot = paper_robot("sim_leader_2")
@@ -133,7 +133,6 @@ def test_mujocos_rk4_is_held_to_the_same_damping_bound_and_its_implicit_integrat
     assert np.all(np.isfinite(implicit.robots[0].q)) and np.abs(implicit.robots[0].qd).max() < 50.0
     monkeypatch.setattr(MujocoPlant, "check_step", lambda *args: None)
     monkeypatch.chdir(tmp_path)
-    mujoco = pytest.importorskip("mujoco")
     theirs: list[str] = []
     mujoco.set_mju_user_warning(theirs.append)  # a handler of the user's own
     try:
