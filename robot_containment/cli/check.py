@@ -22,8 +22,7 @@ from ..analysis.pose import check_pose
 from ..errors import ConfigurationError, DiscreteTimeWarning
 from ..scenario.loading import Scenario, load_scenario
 from ..scenario.specs import FRANKA
-from ..sim.integrators import make_integrator
-from ..sim.plant import check_plant_step, team_plants
+from ..sim.plant import check_plant_step, integrator_options, stepper, team_plants
 from ..team.graph import Team
 from .exits import EXIT_OK, EXIT_USAGE
 
@@ -47,8 +46,9 @@ def plant_lines(scenario: Scenario, team: Team) -> tuple[dict[str, str], list[Co
     """Per member of `team` (built from `scenario`), its plant against the scenario's step:
     "plant: fine (<kind>, <integrator> at dt = ...)", "plant: refused: <the run's error>" or
     "plant: warning: <the run's warning>" (`sim.plant.check_plant_step`); and the refusals."""
-    integrator = make_integrator(scenario.integrator)
-    plants = team_plants(team, scenario.build_plants(team), scenario.plant, scenario.dt)
+    integrator = scenario.integrator
+    plants = team_plants(team, scenario.build_plants(team), scenario.plant, scenario.dt,
+                         **integrator_options(scenario.plant, integrator))
     lines, refused = {}, []
     for member, plant in zip(team.members, plants):
         with warnings.catch_warnings(record=True) as caught:
@@ -61,7 +61,7 @@ def plant_lines(scenario: Scenario, team: Team) -> tuple[dict[str, str], list[Co
                 continue
         found = [str(w.message) for w in caught if issubclass(w.category, DiscreteTimeWarning)]
         lines[member.name] = (f"plant: warning: {found[0]}" if found else
-                              f"plant: fine ({plant.kind}, {integrator.name} at dt = {scenario.dt:g} s)")
+                              f"plant: fine ({plant.kind}, {stepper(plant, integrator)} at dt = {scenario.dt:g} s)")
     return lines, refused
 
 

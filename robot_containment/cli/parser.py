@@ -8,6 +8,7 @@ import sys
 from collections.abc import Callable
 from typing import NoReturn
 
+from ..sim.plant import PLANT_KINDS, all_integrator_names
 from .check import check
 from .console import one_line
 from .exits import EXIT_USAGE
@@ -63,12 +64,14 @@ def build_parser() -> argparse.ArgumentParser:
     command.add_argument("scenario", help="a shipped scenario name (see 'list') or a path to a .toml file")
     command.add_argument("--duration", type=_number("--duration", " [s]", "5"), help="[s] override the scenario's duration")
     command.add_argument("--dt", type=_number("--dt", " [s]", "0.001"), help="[s] override the integration step")
-    command.add_argument("--integrator", choices=["rk4", "heun", "euler"], help="override the integrator")
+    command.add_argument("--integrator", choices=all_integrator_names(),
+                         help="override the integrator: rk4, heun or euler step a pinocchio plant; MuJoCo's rk4, "
+                              "euler, implicit or implicitfast a mujoco plant")
     command.add_argument("--control-period", type=_number("--control-period", " [s]", "0.005"),
                          help="[s] sample-and-hold control at this period (a multiple of dt)")
     command.add_argument("--log-every", type=_count("--log-every", "10"), default=1,
                          help="keep every N-th sample in trajectory.npz and the summary (saves memory on long runs)")
-    command.add_argument("--plant", choices=["pinocchio", "mujoco"], help="the simulated plant (default: the scenario's)")
+    command.add_argument("--plant", choices=list(PLANT_KINDS), help="the simulated plant (default: the scenario's)")
     command.add_argument("--strict", action="store_true",
                          help="fail (exit 2) when the storage-function balance shows an inaccurate run")
     command.add_argument("--out", help="results folder: new, empty, or earlier results of this command "

@@ -15,6 +15,7 @@ from ..results import ResultsFolder, check_name_part, check_output_file, prepare
 from ..scenario.loading import Scenario, load_scenario
 from ..scenario.running import RunOutcome, run_scenario
 from ..scenario.specs import FRANKA
+from ..sim.plant import integrator_options
 from ..sim.result import Result
 from ..team.graph import Team
 from . import franka_run
@@ -55,9 +56,21 @@ def run(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else scenario.duration
     dt = args.dt if args.dt is not None else scenario.dt
     integrator = args.integrator or scenario.integrator
+    _check_integrator(args, scenario, integrator)
     period = args.control_period if args.control_period is not None else scenario.control_period
     with prepare_results_folder(_out(args, scenario)) as folder:  # holds the writer lock of `out` until the command ends
         return _run_into(args, scenario, folder, duration, dt, integrator, period)
+
+
+def _check_integrator(args: argparse.Namespace, scenario: Scenario, integrator: str) -> None:
+    """The integrator against the plant kind (`integrator_options`), before anything is built: the
+    file's pair is checked when it loads, so a refusal here comes from --integrator or --plant."""
+    try:
+        integrator_options(args.plant or scenario.plant, integrator)
+    except ConfigurationError as exc:
+        given = " ".join(f"{flag} {value}" for flag, value in (("--plant", args.plant), ("--integrator", args.integrator))
+                         if value)
+        raise ConfigurationError(f"{one_line(exc)}; on the command line: {given}", key=exc.key, value=exc.value) from None
 
 
 def _out(args: argparse.Namespace, scenario: Scenario) -> str:
@@ -85,12 +98,12 @@ def _run_into(args: argparse.Namespace, scenario: Scenario, folder: ResultsFolde
         print(f"note: {line}", file=sys.stderr)
     for line in pose_lines(team):
         print(line, file=sys.stderr)
-    followers = len(team.followers)
+    followers, kind = len(team.followers), args.plant or scenario.plant
     print(f"{scenario.name}: {len(team.leaders)} leader{'s' * (len(team.leaders) != 1)}, "
           f"{followers or 'no'} follower{'s' * (followers != 1)}, "
           f"{duration:g} s at dt = {dt:g} s ({integrator}{f', control every {period:g} s' if period else ''}"
           f"{f', log every {args.log_every} steps' if args.log_every > 1 else ''}"
-          f"{f', {args.plant} plant' if args.plant else ''})")
+          f"{f', {kind} plant' if kind != 'pinocchio' else ''})")
     progress = Progress(label=scenario.name)
     viewer = _start_viewer(args, team, viewer_options, duration) if args.viz else None
     try:

@@ -27,7 +27,7 @@ from ..model.loading import shipped_urdf_dir
 from ..model.meshes import WITHOUT_MESHES
 from ..model.robot import Robot
 from ..sim.perturbation import perturbed_model
-from ..sim.plant import Plant, make_plant
+from ..sim.plant import Plant, integrator_options, make_plant
 from ..team.graph import Follower, Leader, LeaderAcceleration, Member, Team, start_state
 from .context import Context, argument, join, show
 from .specs import FOLLOWER_KEYS, FRANKA, LEADER_KEYS, RobotSpec, ScenarioSpec
@@ -69,7 +69,7 @@ def build_team(spec: ScenarioSpec, path: Path, *, geometry: bool = True, started
     members = [_build_member(ctx, robot, path, period, geometry) if started is None else
                _member(ctx, robot, *started[robot.name], period) for robot in spec.robots]
     for robot_spec, member in zip(spec.robots, members):
-        _plant(ctx, robot_spec, member.robot, spec.dt, "pinocchio")  # the plant table's per-joint rules, now
+        _plant(ctx, robot_spec, member.robot, spec.dt, "pinocchio", {})  # the plant table's per-joint rules, now
     try:
         return Team([m for m in members if isinstance(m, Leader)], [m for m in members if isinstance(m, Follower)],
                     leader_acceleration=cast(LeaderAcceleration, spec.leader_acceleration),
@@ -220,9 +220,10 @@ def _shaper(spec: RobotSpec, controller: Controller) -> CommandShaper:
     return shapers[0] if len(shapers) == 1 else ShapingChain(shapers)
 
 
-def build_plants(spec: ScenarioSpec, path: Path, team: Team, dt: float, kind: str) -> dict[str, Plant]:
-    """The plants of the robots with a `plant` table, by name, of kind `kind` at step dt [s]: the
-    robot's model perturbed by the table's scales and offsets (Remark 1), with its friction.
+def build_plants(spec: ScenarioSpec, path: Path, team: Team, dt: float, kind: str, integrator: str) -> dict[str, Plant]:
+    """The plants of the robots with a `plant` table, by name, of kind `kind` at step dt [s]
+    stepped by `integrator` (`integrator_options`): the robot's model perturbed by the table's
+    scales and offsets (Remark 1), with its friction.
     The other robots run on the kind's plant of their own model (`simulate(plant=kind)`).
     (`build_team` builds the Pinocchio plants of these tables once, so that their per-joint
     values are checked with the team.)
@@ -233,17 +234,19 @@ def build_plants(spec: ScenarioSpec, path: Path, team: Team, dt: float, kind: st
     """
     ctx = Context(path)
     robots = {m.name: m.robot for m in team.members}
-    plants = {r.name: _plant(ctx, r, robots[r.name], dt, kind) for r in spec.robots if r.name in robots}
+    stepping = ctx.checked(integrator_options, kind, integrator)
+    plants = {r.name: _plant(ctx, r, robots[r.name], dt, kind, stepping) for r in spec.robots if r.name in robots}
     return {name: plant for name, plant in plants.items() if plant is not None}
 
 
-def _plant(ctx: Context, spec: RobotSpec, robot: Robot, dt: float, kind: str) -> Plant | None:
-    """The plant of kind `kind` of a robot with a `plant` table, else None."""
+def _plant(ctx: Context, spec: RobotSpec, robot: Robot, dt: float, kind: str,
+           stepping: Mapping[str, str]) -> Plant | None:
+    """The plant of kind `kind` of a robot with a `plant` table (with the options `stepping`), else None."""
     table = spec.plant
     if table is None:
         return None
     where = spec.where("plant")
-    options: dict[str, Any] = table.friction()
+    options: dict[str, Any] = {**table.friction(), **stepping}
     perturbations = table.perturbations()
     if perturbations:
         options["model"] = ctx.under(where, perturbed_model, robot.model, **perturbations)

@@ -62,15 +62,18 @@ class Scenario(ScenarioSpec):
         """
         return build_team(self, self.path, geometry=geometry, started=started)
 
-    def build_plants(self, team: Team, dt: float | None = None, plant: str | None = None) -> dict[str, Plant]:
+    def build_plants(self, team: Team, dt: float | None = None, plant: str | None = None,
+                     integrator: str | None = None) -> dict[str, Plant]:
         """The plants of `team` (built from this scenario) that differ from the default, by robot
         name: those of the robots with a `plant` table, of kind `plant` (default: the scenario's)
-        at step dt [s] (default: the scenario's). Pass them to `simulate(..., plants=...)`.
+        at step dt [s] (default: the scenario's), a stepped kind stepped by `integrator` (default:
+        the scenario's). Pass them to `simulate(..., plants=...)` with the same integrator.
 
         Raises:
-            ScenarioError: A plant refuses a value, naming the key.
+            ScenarioError: A plant refuses a value, or the integrator the kind, naming the key.
         """
-        return build_plants(self, self.path, team, self.dt if dt is None else dt, plant or self.plant)
+        return build_plants(self, self.path, team, self.dt if dt is None else dt, plant or self.plant,
+                            integrator or self.integrator)
 
     def timing(self, duration: float | None = None, dt: float | None = None, control_period: float | None = None, *,
                names: Mapping[str, str] | None = None) -> Timing:

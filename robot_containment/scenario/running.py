@@ -68,7 +68,8 @@ def run_scenario(
         scenario: A loaded scenario (`load_scenario`, `parse_scenario`).
         duration: [s] Overrides the scenario's duration.
         dt: [s] Overrides the integration step.
-        integrator: Overrides the integrator ("rk4" or "euler").
+        integrator: Overrides the integrator (`sim.plant.integrator_options`: "rk4", "heun" or
+            "euler" for a pinocchio plant, MuJoCo's "rk4", "euler", "implicit", "implicitfast").
         control_period: [s] Overrides the control period (sample-and-hold control).
         log_every: Log every N-th step (and the last).
         plant: Overrides the scenario's plant ("pinocchio" or "mujoco").
@@ -94,18 +95,18 @@ def run_scenario(
         # built with the effective step and period: default gains and the sampled check use them; without
         # meshes (no viewer runs here)
         team = team if team is not None else effective.build_team(geometry=False)
-        kind = plant or scenario.plant
+        kind, method = plant or scenario.plant, integrator or scenario.integrator
         result = simulate(
             team,
             effective.duration,
             effective.dt,
-            integrator or scenario.integrator,
+            method,
             effective.control_period,
             log_every=log_every,
             sensor_noise=None if scenario.sensor_noise is None else scenario.sensor_noise.options(),
             control_delay=scenario.control_delay,
             plant=kind,
-            plants=effective.build_plants(team, effective.dt, kind),
+            plants=effective.build_plants(team, effective.dt, kind, method),
             progress=progress,
             on_step=on_step,
         )

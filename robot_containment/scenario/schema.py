@@ -3,7 +3,8 @@
 A scenario is a TOML table (see `scenario/files/paper-sim.toml`; every key is listed, with its
 type, default, units and meaning, by `scenario_keys()`):
 
-    name, description, duration [s], dt [s], integrator ("rk4" | "heun" | "euler"),
+    name, description, duration [s], dt [s], integrator ("rk4" | "heun" | "euler"; a mujoco plant:
+    MuJoCo's "rk4" | "euler" | "implicit" | "implicitfast"),
     control_period [s], leader_acceleration ("model" | "omit" | "estimated"), acceleration_cutoff [Hz],
     sensor_noise = { q = <rad>, qd = <rad/s>, seed = <int> }, control_delay = <periods>,
     plant ("pinocchio" | "mujoco" | "franka": robots over libfranka, `franka_keys.py`, with late_after [s]),
@@ -40,7 +41,7 @@ from .. import validate
 from ..errors import ConfigurationError
 from ..realtime.franka.command import PERIOD
 from ..sim.options import check_noise, check_sampled, run_timing
-from ..sim.plant import SteppedPlant, plant_class
+from ..sim.plant import SteppedPlant, integrator_options, plant_class
 from ..team import rules
 from ..team.weights import WEIGHT_TOLERANCE
 from ..viz import options as viewer_options
@@ -269,6 +270,7 @@ def parse_spec(data: dict[str, Any], path: Path | str) -> ScenarioSpec:
     robots = _robots(ctx, data)
     noise = ctx.checked(check_noise, data["sensor_noise"]) if "sensor_noise" in data else None
     stepped = issubclass(plant_class(spec.plant), SteppedPlant)
+    ctx.checked(integrator_options, spec.plant, spec.integrator)
     ctx.checked(check_sampled, spec.control_period, sensor_noise=noise is not None, control_delay=spec.control_delay,
                 shaping=any(r.shaping is not None for r in robots), estimated=spec.leader_acceleration == "estimated",
                 stepped_plant=spec.plant if stepped else None)

@@ -22,8 +22,7 @@ from ..control.policies import JointLimitGuard, SingularityPolicy
 from ..realtime.franka.library import REALTIME, ipv4
 from ..realtime.franka.loop import LATE_AFTER
 from ..realtime.franka.model import FLANGE
-from ..sim.integrators import INTEGRATORS
-from ..sim.plant import PLANT_KINDS
+from ..sim.plant import PLANT_KINDS, all_integrator_names
 from ..team.graph import robot_name
 from ..team.rules import ACCELERATIONS, acceleration_cutoff
 from ..viz import options as viewer_options
@@ -361,6 +360,11 @@ class ViewerSpec:
         return given
 
 
+#: An integrator's name; which names step the scenario's plant is checked with the plant (`schema.py`).
+INTEGRATOR = Value("one of " + ", ".join(f'"{c}"' for c in all_integrator_names()),
+                   lambda ctx, v, k: v if isinstance(v, str) else ctx.choice(v, k, all_integrator_names()))
+
+
 @dataclass(frozen=True, kw_only=True)
 class ScenarioSpec:
     """The checked scenario: its run options and its robots (leaders first)."""
@@ -370,7 +374,9 @@ class ScenarioSpec:
     description: str = documented("a line about the scenario", STRING, default="")
     duration: float = documented("the run's length, a whole number of steps dt", checked_by("number > 0"), units="s")
     dt: float = documented("the integration step", checked_by("number > 0"), default=1e-3, units="s")
-    integrator: str = documented("the integrator of the ODE plants", choice(INTEGRATORS), default="rk4")
+    integrator: str = documented("how the plants are stepped: the package's integrators (\"rk4\", \"heun\", \"euler\") "
+                                 "a pinocchio plant, MuJoCo's (\"rk4\", \"euler\", \"implicit\", \"implicitfast\") "
+                                 "a mujoco plant (`sim.plant.integrator_options`)", INTEGRATOR, default="rk4")
     control_period: float | None = documented("sample-and-hold control at this period, a whole multiple of dt shorter "
                                               "than the run", checked_by("number > 0"), default=None, units="s",
                                               default_doc="continuous-time control")

@@ -31,7 +31,7 @@ from . import diagnosis, memory
 from .engine import TeamEngine
 from .integrators import Integrator, make_integrator
 from .options import Timing, check_noise, check_sampled, run_timing
-from .plant import OdePlant, Plant, SteppedPlant, plant_class, team_plants
+from .plant import OdePlant, Plant, SteppedPlant, integrator_options, team_plants
 from .recording import RunRecorder
 from .result import Result, RobotLog
 
@@ -65,7 +65,9 @@ def simulate(
         duration: [s] A whole number of steps.
         dt: [s] The integration step.
         integrator: An `Integrator` or its name: "rk4" (default), "heun", "euler" (semi-implicit);
-            the controllers are evaluated at every stage (ODE plants).
+            the controllers are evaluated at every stage (ODE plants). The plants built of a
+            stepped kind step with it by name (`sim.plant.integrator_options`: MuJoCo's "rk4",
+            "euler", "implicit" or "implicitfast").
         control_period: [s] Sample-and-hold control at this period (a multiple of dt, shorter
             than the run); None for continuous-time control.
         log_every: Log every N-th step (and the last one).
@@ -75,7 +77,7 @@ def simulate(
             `control_period`).
         plant: The kind of the members' plants not in `plants` (`PLANT_KINDS`): "pinocchio"
             (each controller's own model, Pinocchio's ABA) or "mujoco" (each robot simulated by
-            MuJoCo from its URDF, RK4 at dt, with its joint limits; needs `control_period`).
+            MuJoCo from its URDF, `integrator` at dt, with its joint limits; needs `control_period`).
         plants: {member name: `Plant`}: the members' own plants (a perturbed model, friction, a
             MuJoCo model built by hand, ...); all plants of a run are of one protocol.
         progress: Called as progress(k, N) about every 1 % of the steps.
@@ -99,13 +101,12 @@ def simulate(
     logged = list(range(0, timing.steps + 1, log_every))
     if logged[-1] != timing.steps:
         logged.append(timing.steps)
-    plant_class(plant)
-    members = team_plants(team, plants, plant, timing.dt)
+    members = team_plants(team, plants, plant, timing.dt, **integrator_options(plant, integrator))
     run = Run(team, timing, logged, log_every, noise, progress, on_step, callback_every)
     start = time.perf_counter()
     for protocol, loop in LOOPS:
         if all(isinstance(p, protocol) for p in members):
-            result = loop(run, members, make_integrator(integrator))
+            result = loop(run, members, integrator)
             break
     else:
         kinds = sorted({type(p).__name__ for p in members})
@@ -151,8 +152,9 @@ class Run:
                            control_period=self.timing.control_period, log_every=self.log_every, **fields)
 
 
-def _integrate(run: Run, plants: Sequence[Plant], method: Integrator) -> Result:
-    """The loop of `simulate` with ODE plants (all of them: see `LOOPS`) integrated by `method`."""
+def _integrate(run: Run, plants: Sequence[Plant], integrator: str | Integrator) -> Result:
+    """The loop of `simulate` with ODE plants (all of them: see `LOOPS`) integrated by `integrator`."""
+    method = make_integrator(integrator)
     team, timing = run.team, run.timing
     steps, dt, ratio = timing.steps, timing.dt, timing.ratio
     engine = TeamEngine(team, cast(Sequence[OdePlant], plants), len(run.logged), dt, method,
@@ -192,9 +194,9 @@ def _integrate(run: Run, plants: Sequence[Plant], method: Integrator) -> Result:
     return result
 
 
-def _step(run: Run, plants: Sequence[Plant], method: Integrator) -> Result:
+def _step(run: Run, plants: Sequence[Plant], integrator: str | Integrator) -> Result:
     """The loop of `simulate` with stepped plants (all of them: see `LOOPS`, `sim/stepping.py`);
-    `method` is unused (the plants integrate themselves)."""
+    they step with their own integrators (`integrator` chose those `simulate` built)."""
     check_sampled(run.timing.control_period, stepped_plant=min(p.kind for p in plants))
     from .stepping import simulate_stepping
 
@@ -202,7 +204,7 @@ def _step(run: Run, plants: Sequence[Plant], method: Integrator) -> Result:
 
 
 #: The loop of each plant protocol (`simulate` runs the first whose protocol all plants follow).
-LOOPS: tuple[tuple[type[Plant], Callable[[Run, Sequence[Plant], Integrator], Result]], ...] = (
+LOOPS: tuple[tuple[type[Plant], Callable[[Run, Sequence[Plant], str | Integrator], Result]], ...] = (
     (OdePlant, _integrate), (SteppedPlant, _step))
 
 

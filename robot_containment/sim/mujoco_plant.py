@@ -45,8 +45,6 @@ from .integrators import RK4
 from .mujoco_urdf import rewrite_urdf, urdf_text
 from .plant import SteppedPlant, check_friction_step, damper_rate, friction_coefficients
 
-INTEGRATORS = ("rk4", "euler", "implicit", "implicitfast")
-
 
 def _import_mujoco() -> Any:
     try:
@@ -86,6 +84,7 @@ class MujocoPlant(SteppedPlant):
     """
 
     kind = "mujoco"
+    INTEGRATORS = ("rk4", "euler", "implicit", "implicitfast")
 
     def __init__(
         self,
@@ -106,8 +105,8 @@ class MujocoPlant(SteppedPlant):
         mujoco = _import_mujoco()
         self._mj = mujoco
         timestep = validate.positive(timestep, "timestep", hint="MuJoCo's step [s], e.g. 0.001")
-        if integrator not in INTEGRATORS:
-            raise ConfigurationError(f"integrator = {integrator!r}; use one of {INTEGRATORS} (MuJoCo's)",
+        if integrator not in self.INTEGRATORS:
+            raise ConfigurationError(f"integrator = {integrator!r}; use one of {self.INTEGRATORS} (MuJoCo's)",
                                      key="integrator", value=integrator)
         xml, label = urdf_text(source)
         if robot is not None:
@@ -146,7 +145,8 @@ class MujocoPlant(SteppedPlant):
     @classmethod
     def for_robot(cls, robot: Robot, dt: float, *, model: pin.Model | None = None, **options: Any) -> MujocoPlant:
         """MuJoCo's model of `robot` from the robot's own source (file, text or example_robot_data
-        name), joints, locked positions and base placement, with MuJoCo's RK4 at timestep dt [s];
+        name), joints, locked positions and base placement, at timestep dt [s] (MuJoCo's RK4 unless
+        `integrator` says otherwise);
         `options`: the constructor's (friction, integrator, ...).
 
         Raises:
@@ -408,8 +408,10 @@ class MujocoPlant(SteppedPlant):
             ConfigurationError: Named by robot and joint, with the timestep and the integrator that would do.
         """
         check_friction_step(self, name, joints, q0, self.timestep, f"MuJoCo's {self.integrator}", self.damping_limit,
-                            alternative=', or MuJoCo\'s implicitfast integrator (MujocoPlant(..., integrator='
-                                        '"implicitfast") from Python), which integrates the damping implicitly',
+                            alternative=', or MuJoCo\'s implicitfast integrator, which integrates the damping '
+                                        'implicitly (integrator = "implicitfast" in the scenario, --integrator '
+                                        'implicitfast, simulate(..., integrator="implicitfast") or MujocoPlant(..., '
+                                        'integrator="implicitfast"))',
                             step="timestep (a scenario's dt)")
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, *, constraints: bool = False) -> np.ndarray:

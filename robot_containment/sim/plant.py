@@ -34,7 +34,9 @@ Friction, per joint, viscous b [N m s/rad] and Coulomb c [N m] (`viscous_frictio
 Kinds by name: `PLANT_KINDS` maps the names of `simulate(plant=...)`, the scenario key `plant`
 and the command's `--plant` to the plant classes (imported when used: MuJoCo only for "mujoco").
 A new plant is one class deriving from `OdePlant` or `SteppedPlant` with `for_robot`, and one
-entry there.
+entry there. A run's `integrator` names how its plants are stepped (`integrator_options`): the
+package's integrators integrate ODE plants, a stepped kind lists its own (`SteppedPlant.INTEGRATORS`:
+MuJoCo's), and the plants the run builds of that kind step with the one named.
 """
 
 from __future__ import annotations
@@ -236,7 +238,7 @@ def check_friction_step(plant: DampedPlant, name: str, joints: list[str], q0: Ar
 
 
 def check_plant_step(plant: Plant, name: str, joints: list[str], q0: ArrayLike, dt: float,
-                     integrator: Integrator) -> None:
+                     integrator: str | Integrator) -> None:
     """Before a run from q0 [rad] of the team member `name` (joints `joints`): an ODE plant's
     friction against the package's `integrator` at the step dt [s] (`check_friction_step`), a
     stepped plant against its own step (`SteppedPlant.check_step`). The simulation engine, the
@@ -246,7 +248,10 @@ def check_plant_step(plant: Plant, name: str, joints: list[str], q0: ArrayLike, 
         ConfigurationError: Named by robot and joint.
     """
     if isinstance(plant, OdePlant):
-        check_friction_step(plant, name, joints, q0, dt, integrator.name, integrator.damping_limit)
+        from .integrators import make_integrator
+
+        method = make_integrator(integrator)
+        check_friction_step(plant, name, joints, q0, dt, method.name, method.damping_limit)
     elif isinstance(plant, SteppedPlant):
         plant.check_step(name, joints, q0)
 
@@ -260,7 +265,15 @@ class SteppedPlant(Plant):
     checks in `reset` that the arm is at q0 (it cannot be moved there), returns the measured state
     in `read`, sends the torque (minus the gravity the robot adds itself) and waits for its next
     cycle in `advance`, and ends the motion with zero added torque in `finish`.
+
+    Attributes:
+        INTEGRATORS: The integrators by name that `for_robot(..., integrator=...)` takes (its own;
+            a run's `integrator` picks one, `integrator_options`).
+        integrator: The one this plant steps with.
     """
+
+    INTEGRATORS: ClassVar[tuple[str, ...]]
+    integrator: str
 
     @abstractmethod
     def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
@@ -317,14 +330,70 @@ def plant_class(kind: str) -> type[Plant]:
     return cls
 
 
+def integrator_names(kind: str) -> tuple[str, ...]:
+    """The integrators by name that step plants of kind `kind`: the package's for an ODE kind
+    (the run integrates them), the kind's own for a stepped kind (`SteppedPlant.INTEGRATORS`).
+
+    Raises:
+        ConfigurationError: An unknown kind.
+    """
+    cls = plant_class(kind)
+    if issubclass(cls, SteppedPlant):
+        return cls.INTEGRATORS
+    from .integrators import INTEGRATORS
+
+    return tuple(INTEGRATORS)
+
+
+def all_integrator_names() -> tuple[str, ...]:
+    """Every name that steps some plant kind (`integrator_names`), in `PLANT_KINDS` order."""
+    return tuple(dict.fromkeys(name for kind in PLANT_KINDS for name in integrator_names(kind)))
+
+
+def integrator_options(kind: str, integrator: str | Integrator) -> dict[str, str]:
+    """The `for_robot` options that make the plants a run builds of kind `kind` step with the run's
+    `integrator` (a name, or an `Integrator` by its name): none for an ODE kind (the run
+    integrates them; any `Integrator` instance does), {"integrator": name} for a stepped kind.
+    `simulate`, the scenario schema and the `check` command apply this one rule.
+
+    Raises:
+        ConfigurationError: A name that does not step this kind, naming the kind's integrators and,
+            when another kind has it, that kind.
+    """
+    from .integrators import Integrator
+
+    names = integrator_names(kind)
+    stepped = issubclass(plant_class(kind), SteppedPlant)
+    if isinstance(integrator, Integrator) and not stepped:
+        return {}
+    name = integrator.name if isinstance(integrator, Integrator) else integrator
+    if name not in names:
+        others = [k for k in PLANT_KINDS if k != kind and name in integrator_names(k)]
+        hint = f" ({name!r} steps a {others[0]} plant: plant = {others[0]!r})" if others else ""
+        raise ConfigurationError(f"integrator = {name!r} does not step a {kind} plant; use one of {list(names)}{hint}",
+                                 key="integrator", value=name)
+    return {"integrator": name} if stepped else {}
+
+
+def stepper(plant: Plant, integrator: str | Integrator) -> str:
+    """The name of the integrator that steps `plant` in a run with `integrator`: a stepped
+    plant's own, else the run's (for reports)."""
+    if isinstance(plant, SteppedPlant):
+        return plant.integrator
+    from .integrators import make_integrator
+
+    return make_integrator(integrator).name
+
+
 def make_plant(kind: str, robot: Robot, dt: float, **options: Any) -> Plant:
     """The plant of kind `kind` for `robot` at step dt [s] (`Plant.for_robot`)."""
     return plant_class(kind).for_robot(robot, dt, **options)
 
 
-def team_plants(team: Team, plants: Mapping[str, Plant] | None, kind: str, dt: float) -> list[Plant]:
+def team_plants(team: Team, plants: Mapping[str, Plant] | None, kind: str, dt: float,
+                **options: Any) -> list[Plant]:
     """One plant per member of `team` (team order): `plants[name]` where given, else the plant of
-    kind `kind` of the member's robot at step dt [s].
+    kind `kind` of the member's robot at step dt [s] with `options` (`integrator_options`).
 
     Raises:
         ConfigurationError: A name that is no member, an object that is no `Plant`, a plant with
@@ -340,7 +409,7 @@ def team_plants(team: Team, plants: Mapping[str, Plant] | None, kind: str, dt: f
     for member in team.members:
         plant = given.get(member.name)
         if plant is None:
-            result.append(make_plant(kind, member.robot, dt))
+            result.append(make_plant(kind, member.robot, dt, **options))
             continue
         if not isinstance(plant, Plant):
             raise ConfigurationError(f"robot '{member.name}': its plant must be a Plant (an OdePlant or a SteppedPlant), "
