@@ -22,7 +22,7 @@ from ..analysis.pose import check_pose
 from ..errors import ConfigurationError, DiscreteTimeWarning
 from ..scenario.loading import Scenario, load_scenario
 from ..scenario.specs import FRANKA
-from ..sim.plant import check_plant_step, integrator_options, stepper, team_plants
+from ..sim.plant import check_plant_step, stepper, team_plants
 from ..team.graph import Team
 from .exits import EXIT_OK, EXIT_USAGE
 
@@ -47,8 +47,7 @@ def plant_lines(scenario: Scenario, team: Team) -> tuple[dict[str, str], list[Co
     "plant: fine (<kind>, <integrator> at dt = ...)", "plant: refused: <the run's error>" or
     "plant: warning: <the run's warning>" (`sim.plant.check_plant_step`); and the refusals."""
     integrator = scenario.integrator
-    plants = team_plants(team, scenario.build_plants(team), scenario.plant, scenario.dt,
-                         **integrator_options(scenario.plant, integrator))
+    plants = team_plants(team, scenario.build_plants(team), scenario.plant, scenario.dt, integrator)
     lines, refused = {}, []
     for member, plant in zip(team.members, plants):
         with warnings.catch_warnings(record=True) as caught:

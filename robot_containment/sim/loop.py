@@ -31,7 +31,7 @@ from . import diagnosis, memory
 from .engine import TeamEngine
 from .integrators import Integrator, make_integrator
 from .options import Timing, check_noise, check_sampled, run_timing
-from .plant import OdePlant, Plant, SteppedPlant, integrator_options, team_plants
+from .plant import OdePlant, Plant, SteppedPlant, team_plants
 from .recording import RunRecorder
 from .result import Result, RobotLog
 
@@ -42,7 +42,7 @@ def simulate(
     team: Team,
     duration: float,
     dt: float = 1e-3,
-    integrator: str | Integrator = "rk4",
+    integrator: str | Integrator | None = None,
     control_period: float | None = None,
     *,
     log_every: int = 1,
@@ -64,10 +64,11 @@ def simulate(
         team: The `Team`.
         duration: [s] A whole number of steps.
         dt: [s] The integration step.
-        integrator: An `Integrator` or its name: "rk4" (default), "heun", "euler" (semi-implicit);
-            the controllers are evaluated at every stage (ODE plants). The plants built of a
-            stepped kind step with it by name (`sim.plant.integrator_options`: MuJoCo's "rk4",
-            "euler", "implicit" or "implicitfast").
+        integrator: An `Integrator` or its name: "rk4" (None: the default), "heun", "euler"
+            (semi-implicit); the controllers are evaluated at every stage (ODE plants). The plants
+            built of a stepped kind step with it by name (`sim.plant.integrator_options`: MuJoCo's
+            "rk4" (None: the default), "euler", "implicit" or "implicitfast"); a stepped plant
+            given in `plants` must have been built with it (None: with any).
         control_period: [s] Sample-and-hold control at this period (a multiple of dt, shorter
             than the run); None for continuous-time control.
         log_every: Log every N-th step (and the last one).
@@ -101,7 +102,7 @@ def simulate(
     logged = list(range(0, timing.steps + 1, log_every))
     if logged[-1] != timing.steps:
         logged.append(timing.steps)
-    members = team_plants(team, plants, plant, timing.dt, **integrator_options(plant, integrator))
+    members = team_plants(team, plants, plant, timing.dt, integrator)
     run = Run(team, timing, logged, log_every, noise, progress, on_step, callback_every)
     start = time.perf_counter()
     for protocol, loop in LOOPS:
@@ -152,9 +153,10 @@ class Run:
                            control_period=self.timing.control_period, log_every=self.log_every, **fields)
 
 
-def _integrate(run: Run, plants: Sequence[Plant], integrator: str | Integrator) -> Result:
-    """The loop of `simulate` with ODE plants (all of them: see `LOOPS`) integrated by `integrator`."""
-    method = make_integrator(integrator)
+def _integrate(run: Run, plants: Sequence[Plant], integrator: str | Integrator | None) -> Result:
+    """The loop of `simulate` with ODE plants (all of them: see `LOOPS`) integrated by `integrator`
+    (None: RK4)."""
+    method = make_integrator(integrator or "rk4")
     team, timing = run.team, run.timing
     steps, dt, ratio = timing.steps, timing.dt, timing.ratio
     engine = TeamEngine(team, cast(Sequence[OdePlant], plants), len(run.logged), dt, method,
@@ -194,7 +196,7 @@ def _integrate(run: Run, plants: Sequence[Plant], integrator: str | Integrator) 
     return result
 
 
-def _step(run: Run, plants: Sequence[Plant], integrator: str | Integrator) -> Result:
+def _step(run: Run, plants: Sequence[Plant], integrator: str | Integrator | None) -> Result:
     """The loop of `simulate` with stepped plants (all of them: see `LOOPS`, `sim/stepping.py`);
     they step with their own integrators (`integrator` chose those `simulate` built)."""
     check_sampled(run.timing.control_period, stepped_plant=min(p.kind for p in plants))
@@ -204,7 +206,7 @@ def _step(run: Run, plants: Sequence[Plant], integrator: str | Integrator) -> Re
 
 
 #: The loop of each plant protocol (`simulate` runs the first whose protocol all plants follow).
-LOOPS: tuple[tuple[type[Plant], Callable[[Run, Sequence[Plant], str | Integrator], Result]], ...] = (
+LOOPS: tuple[tuple[type[Plant], Callable[[Run, Sequence[Plant], str | Integrator | None], Result]], ...] = (
     (OdePlant, _integrate), (SteppedPlant, _step))
 
 

@@ -409,10 +409,11 @@ class MujocoPlant(SteppedPlant):
         """
         check_friction_step(self, name, joints, q0, self.timestep, f"MuJoCo's {self.integrator}", self.damping_limit,
                             alternative=', or MuJoCo\'s implicitfast integrator, which integrates the damping '
-                                        'implicitly (integrator = "implicitfast" in the scenario, --integrator '
-                                        'implicitfast, simulate(..., integrator="implicitfast") or MujocoPlant(..., '
-                                        'integrator="implicitfast"))',
-                            step="timestep (a scenario's dt)")
+                                        'implicitly (integrator = "implicitfast" in the scenario or --integrator '
+                                        'implicitfast; from Python simulate(..., plant="mujoco", integrator='
+                                        '"implicitfast") for the plants it builds, MujocoPlant(..., integrator='
+                                        '"implicitfast") for one built by hand)',
+                            step="timestep (the run's dt)")
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, *, constraints: bool = False) -> np.ndarray:
         """qdd [rad/s^2] for the state (q, qd) and the torque tau [N m].

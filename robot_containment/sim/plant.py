@@ -268,12 +268,13 @@ class SteppedPlant(Plant):
 
     Attributes:
         INTEGRATORS: The integrators by name that `for_robot(..., integrator=...)` takes (its own;
-            a run's `integrator` picks one, `integrator_options`).
-        integrator: The one this plant steps with.
+            a run's `integrator` picks one, `integrator_options`); none for a plant without a
+            choice (a real robot).
+        integrator: The one this plant steps with ("" without a choice).
     """
 
-    INTEGRATORS: ClassVar[tuple[str, ...]]
-    integrator: str
+    INTEGRATORS: ClassVar[tuple[str, ...]] = ()
+    integrator: str = ""
 
     @abstractmethod
     def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
@@ -350,11 +351,11 @@ def all_integrator_names() -> tuple[str, ...]:
     return tuple(dict.fromkeys(name for kind in PLANT_KINDS for name in integrator_names(kind)))
 
 
-def integrator_options(kind: str, integrator: str | Integrator) -> dict[str, str]:
+def integrator_options(kind: str, integrator: str | Integrator | None) -> dict[str, str]:
     """The `for_robot` options that make the plants a run builds of kind `kind` step with the run's
-    `integrator` (a name, or an `Integrator` by its name): none for an ODE kind (the run
-    integrates them; any `Integrator` instance does), {"integrator": name} for a stepped kind.
-    `simulate`, the scenario schema and the `check` command apply this one rule.
+    `integrator` (a name, or an `Integrator` by its name; None: the kind's default): none for an
+    ODE kind (the run integrates them; any `Integrator` instance does), {"integrator": name} for
+    a stepped kind. `simulate`, the scenario schema and the `check` command apply this one rule.
 
     Raises:
         ConfigurationError: A name that does not step this kind, naming the kind's integrators and,
@@ -364,7 +365,7 @@ def integrator_options(kind: str, integrator: str | Integrator) -> dict[str, str
 
     names = integrator_names(kind)
     stepped = issubclass(plant_class(kind), SteppedPlant)
-    if isinstance(integrator, Integrator) and not stepped:
+    if integrator is None or (isinstance(integrator, Integrator) and not stepped):
         return {}
     name = integrator.name if isinstance(integrator, Integrator) else integrator
     if name not in names:
@@ -375,14 +376,31 @@ def integrator_options(kind: str, integrator: str | Integrator) -> dict[str, str
     return {"integrator": name} if stepped else {}
 
 
-def stepper(plant: Plant, integrator: str | Integrator) -> str:
-    """The name of the integrator that steps `plant` in a run with `integrator`: a stepped
-    plant's own, else the run's (for reports)."""
+def stepper(plant: Plant, integrator: str | Integrator | None) -> str:
+    """The name of the integrator that steps `plant` in a run with `integrator` (None: RK4): a
+    stepped plant's own (its kind without a choice), else the run's (for reports)."""
     if isinstance(plant, SteppedPlant):
-        return plant.integrator
+        return plant.integrator or plant.kind
     from .integrators import make_integrator
 
-    return make_integrator(integrator).name
+    return make_integrator(integrator or "rk4").name
+
+
+def _given_steps_so(plant: Plant, name: str, integrator: str | Integrator | None) -> None:
+    """A stepped plant given by hand already steps with the run's `integrator` (None: any).
+
+    Raises:
+        ConfigurationError: It was built with another (a run does not rebuild a given plant).
+    """
+    if integrator is None or not isinstance(plant, SteppedPlant):
+        return
+    wanted = integrator if isinstance(integrator, str) else integrator.name
+    if wanted != plant.integrator:
+        has = f"steps with {plant.integrator!r}" if plant.integrator else "steps itself, without a choice"
+        raise ConfigurationError(f"robot '{name}': its {plant.kind} plant, given by hand, {has}, and integrator = "
+                                 f"{wanted!r} does not rebuild it; build the plant with integrator={wanted!r} (e.g. "
+                                 "MujocoPlant(..., integrator=...)) or leave the run's integrator out", robot=name,
+                                 key="integrator", value=wanted)
 
 
 def make_plant(kind: str, robot: Robot, dt: float, **options: Any) -> Plant:
@@ -391,15 +409,17 @@ def make_plant(kind: str, robot: Robot, dt: float, **options: Any) -> Plant:
 
 
 def team_plants(team: Team, plants: Mapping[str, Plant] | None, kind: str, dt: float,
-                **options: Any) -> list[Plant]:
+                integrator: str | Integrator | None = None) -> list[Plant]:
     """One plant per member of `team` (team order): `plants[name]` where given, else the plant of
-    kind `kind` of the member's robot at step dt [s] with `options` (`integrator_options`).
+    kind `kind` of the member's robot at step dt [s] stepped by `integrator` (`integrator_options`;
+    None: the kind's default). A stepped plant given by hand must already step with `integrator`.
 
     Raises:
         ConfigurationError: A name that is no member, an object that is no `Plant`, a plant with
             another number of joints than its member's robot, or one plant given to two members.
     """
     given = dict(plants or {})
+    options = integrator_options(kind, integrator) if set(team.index) - set(given) else {}
     unknown = sorted(set(given) - set(team.index))
     if unknown:
         raise ConfigurationError(f"plants are given for {unknown}, which are not robots of the team {list(team.index)}",
@@ -420,6 +440,7 @@ def team_plants(team: Team, plants: Mapping[str, Plant] | None, kind: str, dt: f
         if id(plant) in owner:
             raise ConfigurationError(f"robots '{owner[id(plant)]}' and '{member.name}' share one plant object; each "
                                      "member needs its own", robot=member.name, key="plants", value=owner[id(plant)])
+        _given_steps_so(plant, member.name, integrator)
         owner[id(plant)] = member.name
         result.append(plant)
     return result

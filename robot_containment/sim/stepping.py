@@ -27,14 +27,15 @@ if TYPE_CHECKING:
 
 def simulate_stepping(run: Run, plants: Sequence[SteppedPlant]) -> Result:
     """The loop of the module docstring for the checked options `run` (see `sim.loop.simulate`),
-    one plant per member in team order. The `Result`'s integrator is the plants' kind."""
+    one plant per member in team order. The `Result`'s integrator is the plants' kind and own
+    integrator, e.g. "mujoco (implicitfast)"."""
     team, timing = run.team, run.timing
     steps, dt, ratio = timing.steps, timing.dt, timing.ratio
     assert ratio is not None  # sample-and-hold: checked by sim.loop
     engine = TeamEngine(team, None, len(run.logged), dt, "euler", control_period=timing.control_period,
                         sensor_noise=run.sensor_noise, control_delay=timing.control_delay, acted_on=plants)
     engine.initial_state()
-    label = "+".join(sorted({p.kind for p in plants}))
+    label = "+".join(sorted({f"{p.kind} ({p.integrator})" if p.integrator else p.kind for p in plants}))
     record = run.recorder(engine, integrator=label, order=1, balance_exact=False,
                           balance_note="the plants integrate themselves; W and D are rectangle-rule estimates")
     views = [(engine.x[o : o + m.robot.dof], engine.x[o + m.robot.dof : o + 2 * m.robot.dof])

@@ -115,3 +115,40 @@ def test_the_command_names_the_flags_of_a_refused_pair_before_it_writes_anything
     assert not out.exists()
     assert cli.main(["run", _scenario(tmp_path, "euler"), "--duration", "0.01", "--no-plots", "--out", str(out)]) == 0
     assert "(euler, control every 0.001 s, mujoco plant)" in capsys.readouterr().out  # the scenario's plant, named
+
+
+def test_a_plant_given_by_hand_keeps_its_integrator_and_a_run_that_names_another_is_refused():
+    """A run does not rebuild a plant given by hand: without an integrator it steps with the
+    plant's own (the Result says which), with the plant's own name it runs the same, and with
+    another it is refused naming the robot and MujocoPlant(..., integrator=...) (before, the name
+    was dropped without a word, and a scenario's summary said only "mujoco")."""
+    team = _team()
+
+    def given(integrator):
+        return {"L": MujocoPlant.for_robot(team.members[0].robot, 1e-3, integrator=integrator)}
+
+    alone = simulate(team, 0.3, 1e-3, control_period=1e-3, plants=given("euler"))
+    assert alone.integrator == "mujoco (euler)"
+    np.testing.assert_array_equal(alone.robots[0].q, _by_hand("euler"))
+    np.testing.assert_array_equal(simulate(team, 0.3, 1e-3, "euler", control_period=1e-3,
+                                           plants=given("euler")).robots[0].q, alone.robots[0].q)
+    with pytest.raises(ConfigurationError, match=r"robot 'L': its mujoco plant, given by hand, steps with 'rk4', and "
+                                                 r"integrator = 'implicitfast' does not rebuild it; .*MujocoPlant") as error:
+        simulate(team, 0.01, 1e-3, "implicitfast", control_period=1e-3, plants=given("rk4"))
+    assert error.value.robot == "L" and error.value.key == "integrator"
+
+
+def test_the_damping_refusal_of_a_plant_built_by_hand_names_the_remedy_that_applies_to_it():
+    """From a stranger's trial: the refusal advised simulate(..., integrator="implicitfast"),
+    which a plant built by hand does not follow; it now names the way for each, and the one for a
+    plant built by hand runs."""
+    team = _team()
+    rk4 = MujocoPlant.for_robot(team.members[0].robot, 1e-3, viscous_friction=1.0)
+    beyond = 3.0 * rk4.damping_limit / 1e-3 / rk4.damping_rates(Q0)[0][0]
+    with pytest.raises(ConfigurationError, match=r'MujocoPlant\(\.\.\., integrator="implicitfast"\) for one built by '
+                                                 r'hand'):
+        simulate(team, 0.01, 1e-3, control_period=1e-3,
+                 plants={"L": MujocoPlant.for_robot(team.members[0].robot, 1e-3, viscous_friction=beyond)})
+    followed = MujocoPlant.for_robot(team.members[0].robot, 1e-3, viscous_friction=beyond, integrator="implicitfast")
+    ran = simulate(team, 0.3, 1e-3, "implicitfast", control_period=1e-3, plants={"L": followed})
+    assert np.all(np.isfinite(ran.robots[0].q)) and ran.integrator == "mujoco (implicitfast)"

@@ -106,7 +106,7 @@ def test_mujoco_plant_agrees_with_the_pinocchio_plant_on_paper_sim():
     scenario = load_scenario("paper-sim")
     ours = simulate(scenario.build_team(), 20.0, 1e-3, control_period=1e-3)
     theirs = simulate(scenario.build_team(), 20.0, 1e-3, control_period=1e-3, plant="mujoco")
-    assert theirs.integrator == "mujoco" and not theirs.balance_exact
+    assert theirs.integrator == "mujoco (rk4)" and not theirs.balance_exact
     for a, b in zip(ours.robots, theirs.robots):
         assert np.abs(a.X - b.X).max() < 1e-6, a.name
 
