@@ -70,7 +70,9 @@ def _check_integrator(args: argparse.Namespace, scenario: Scenario, integrator: 
     except ConfigurationError as exc:
         given = " ".join(f"{flag} {value}" for flag, value in (("--plant", args.plant), ("--integrator", args.integrator))
                          if value)
-        raise ConfigurationError(f"{one_line(exc)}; on the command line: {given}", key=exc.key, value=exc.value) from None
+        also = "" if args.integrator else f" (the scenario's integrator {integrator!r}: give --integrator with it)"
+        raise ConfigurationError(f"{one_line(exc)}; on the command line: {given}{also}", key=exc.key,
+                                 value=exc.value) from None
 
 
 def _out(args: argparse.Namespace, scenario: Scenario) -> str:

@@ -152,3 +152,9 @@ def test_the_damping_refusal_of_a_plant_built_by_hand_names_the_remedy_that_appl
     followed = MujocoPlant.for_robot(team.members[0].robot, 1e-3, viscous_friction=beyond, integrator="implicitfast")
     ran = simulate(team, 0.3, 1e-3, "implicitfast", control_period=1e-3, plants={"L": followed})
     assert np.all(np.isfinite(ran.robots[0].q)) and ran.integrator == "mujoco (implicitfast)"
+
+
+def test_a_plant_flag_over_a_scenarios_integrator_says_to_give_the_integrator_flag_too(tmp_path, capsys):
+    assert cli.main(["run", _scenario(tmp_path, "implicitfast"), "--plant", "pinocchio", "--out", str(tmp_path / "r")]) == 2
+    assert capsys.readouterr().err.strip().endswith(
+        "on the command line: --plant pinocchio (the scenario's integrator 'implicitfast': give --integrator with it)")
