@@ -5,10 +5,16 @@ With the plant's own inertia M_p and parameters theta (known in simulation, `sim
     V_a = 1/2 phi^T M_p phi + (potential terms of (11)) + W + 1/2 theta_tilde^T P^-1 theta_tilde,
 
 the storage function of the adaptive law (docs/mathematics.rst, "The adaptive law"). Along the
-continuous-time closed loop it never increases; under sample-and-hold control it may rise by the
-sampling error, which shrinks with the control period. Its largest rise above V_a(0) is reported
-like V's, so that a wrong sign or a broken projection (which make it grow whatever the period)
-shows up.
+continuous-time closed loop it never increases, and it is a sum of terms that are >= 0 while the
+saturation keeps (10)'s premise (W >= 0); under sample-and-hold control it may rise by the
+sampling error, which shrinks with the control period (at most 0.3 % of V_a(0) on UR5 and the
+Panda at a 5 ms period, none at 1 ms). Its largest rise above its running minimum and its
+least value are reported, and the run is flagged (`adaptation_flag`) when V_a rises by more than
+RISE_FRACTION of V_a(0) or falls below zero (a wrong sign, a broken projection, a gain beyond the
+sampled loop's limit, estimates whose torques the saturation cuts), when the projection needed
+its fallback pull at more than PULL_FRACTION of the updates, or when the estimates left their
+set. A plant with terms the law does not estimate (`AdaptationLog.caveat`) has no such storage:
+then V_a is reported with the caveat and not flagged.
 """
 
 from __future__ import annotations
@@ -20,6 +26,9 @@ import numpy as np
 
 if TYPE_CHECKING:
     from ..sim.result import RobotLog
+
+RISE_FRACTION = 0.05  # of V_a(0): a larger rise flags the run (module docstring)
+PULL_FRACTION = 0.01  # of the updates: more fallback pulls flag the run
 
 
 def adaptive_storage(log: RobotLog) -> np.ndarray:
@@ -33,19 +42,21 @@ def adaptive_storage(log: RobotLog) -> np.ndarray:
 
 
 def largest_rise(values: np.ndarray) -> float:
-    """max over t of V(t) - V(0): how far a storage function rose above its start (0 when never)."""
+    """max over t of V(t) - min over s <= t of V(s): how far a storage function rose above its
+    running minimum (0 when it never rose)."""
     if values.size == 0 or not math.isfinite(float(values[0])):
         return math.nan
-    return float(max(0.0, np.max(values - values[0])))
+    return float(max(0.0, np.max(values - np.minimum.accumulate(values))))
 
 
 def adaptation_summary(log: RobotLog) -> dict[str, Any] | None:
     """The `adaptation` entry of a robot in `summary.json`, or None for a robot that does not adapt.
 
     Keys: updates, pulls (projections that needed the fallback), inside (theta_hat in Theta at
-    every logged step), V_a0 / V_a_final / V_a_max_rise [J] (None without the plant's values),
-    mass (per adapted body: nominal, final estimate, plant [kg]) and joint_terms (per kind and
-    joint: final estimate, plant), note (why the plant's values are not known).
+    every logged step), V_a0 / V_a_final / V_a_min / V_a_max_rise [J] (None without the plant's
+    values; the rise above the running minimum), mass (per adapted body: nominal, final estimate,
+    plant [kg]) and joint_terms (per kind and joint: final estimate, plant), note (why the plant's
+    values are not known), caveat (why V_a is not a storage of this run, `AdaptationLog.caveat`).
     """
     adaptation = log.adaptation
     if adaptation is None:
@@ -60,7 +71,8 @@ def adaptation_summary(log: RobotLog) -> dict[str, Any] | None:
             masses[owner] = {"nominal": float(adaptation.nominal[index]), "estimate": float(final[index]),
                              "plant": None if true is None else float(true[index])}
         elif parameter in ("viscous", "coulomb", "rotor_inertia"):
-            joints[name] = {"estimate": float(final[index]), "plant": None if true is None else float(true[index])}
+            joints[name] = {"estimate": float(final[index]) + 0.0,  # + 0.0: a bound of 0 reads 0, not -0
+                            "plant": None if true is None else float(true[index])}
     known = true is not None
     storage = adaptive_storage(log) if known else None
     return {
@@ -69,11 +81,36 @@ def adaptation_summary(log: RobotLog) -> dict[str, Any] | None:
         "inside": bool(adaptation.inside.all()),
         "V_a0": float(storage[0]) if storage is not None else None,
         "V_a_final": float(storage[-1]) if storage is not None else None,
+        "V_a_min": float(np.min(storage)) if storage is not None else None,
         "V_a_max_rise": largest_rise(storage) if storage is not None else None,
         "mass": masses,
         "joint_terms": joints,
         "note": adaptation.note,
+        "caveat": adaptation.caveat,
     }
+
+
+def adaptation_flag(name: str, entry: dict[str, Any]) -> str | None:
+    """The flag of an adaptive robot's run (module docstring), one line naming what failed and what
+    to try, or None when its law kept its guarantee. `entry` is its `adaptation_summary`."""
+    problems = []
+    if not entry["inside"]:
+        problems.append("the estimates left the parameter set")
+    if entry["pulls"] > PULL_FRACTION * max(entry["updates"], 1):
+        problems.append(f"the projection needed its fallback pull at {entry['pulls']} of {entry['updates']} updates")
+    if entry["V_a0"] is not None and not entry["caveat"]:
+        start = max(entry["V_a0"], 0.0)
+        if entry["V_a_min"] < -RISE_FRACTION * start:
+            problems.append(f"its storage V_a fell from {entry['V_a0']:.4g} J to {entry['V_a_min']:.4g} J, below zero "
+                            "(W < 0: the saturation cut torques the estimated model asked for)")
+        if entry["V_a_max_rise"] > RISE_FRACTION * start:
+            problems.append(f"its storage V_a rose by {entry['V_a_max_rise']:.3g} J ({100 * entry['V_a_max_rise'] / start:.3g} "
+                            f"% of V_a(0))" if start > 0 else f"its storage V_a rose by {entry['V_a_max_rise']:.3g} J")
+    if not problems:
+        return None
+    return (f"robot '{name}': the adaptive law's guarantee did not hold: {'; '.join(problems)}. Lower the adaptation "
+            "gain (Adaptation(gamma=...) below 1; above 1 the sampled loop of the estimates is near its limit), or a "
+            "shorter control period")
 
 
 def adaptation_line(name: str, entry: dict[str, Any]) -> str:
@@ -85,9 +122,12 @@ def adaptation_line(name: str, entry: dict[str, Any]) -> str:
         start = max(abs(m["nominal"] - m["plant"]) / m["plant"] for m in masses.values())
         parts.append(f"masses off by at most {100 * start:.1f} % at the start, {100 * worst:.1f} % at the end")
     if entry["V_a0"] is not None:
-        parts.append(f"V_a {entry['V_a0']:.4g} -> {entry['V_a_final']:.4g} J, max rise {entry['V_a_max_rise']:.2e}")
+        parts.append(f"V_a {entry['V_a0']:.4g} -> {entry['V_a_final']:.4g} J (least {entry['V_a_min']:.4g}), max rise "
+                     f"{entry['V_a_max_rise']:.2e}" + (f" (not a storage here: {entry['caveat']})" if entry["caveat"] else ""))
     else:
         parts.append(f"V_a not monitored ({entry['note']})")
+    if entry["pulls"]:
+        parts.append(f"{entry['pulls']} fallback pulls of the projection")
     if not entry["inside"]:
         parts.append("ESTIMATES LEFT THE PARAMETER SET")
     return ", ".join(parts)

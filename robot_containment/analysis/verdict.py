@@ -22,6 +22,7 @@ sufficient, not necessary.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -48,16 +49,16 @@ def robot_verdict(member: Member, log: RobotLog, t: np.ndarray, saturated: np.nd
         {"kind": one of `KINDS`, "message": one line, "joint": the joint named or None,
         "value": the number named}.
     """
-    robot, B = member.robot, member.controller.torque_limit
+    B, (gravity_of, whose) = member.controller.torque_limit, _gravity(member, log)
     rows = np.unique(np.r_[np.linspace(0, len(t) - 1, min(GRAVITY_ROWS, len(t))).astype(int)])
-    gravity = np.abs([robot.gravity(q) for q in np.vstack([member.q0, log.q[rows]])])
+    gravity = np.abs([gravity_of(q) for q in np.vstack([member.q0, log.q[rows]])])
     share = gravity.max(axis=0) / B
     names = log.joint_names or [f"#{j + 1}" for j in range(len(B))]
     j = int(np.argmax(share))
     if share[j] >= 1.0:
         return {"kind": "cannot_hold", "joint": names[j], "value": float(gravity[:, j].max()), "message": (
             f"robot '{log.name}' cannot hold its pose: joint {names[j]} needs {gravity[:, j].max():.3g} > {B[j]:.3g} "
-            "N m against gravity; choose another pose (robot-containment check) or a larger torque_limit")}
+            f"N m against gravity{whose}; choose another pose (robot-containment check) or a larger torque_limit")}
     late = t >= min(TRANSIENT_S, float(t[-1]))
     fraction = saturated[late].mean(axis=0) if np.any(late) else np.zeros(len(B))
     j = int(np.argmax(fraction))
@@ -66,6 +67,18 @@ def robot_verdict(member: Member, log: RobotLog, t: np.ndarray, saturated: np.nd
             f"robot '{log.name}' saturates after the first {TRANSIENT_S:g} s: joint {names[j]} is at its bound "
             f"B = {B[j]:.3g} N m in {100 * fraction[j]:.3g} % of the steps; the path asks more than B allows")}
     return {"kind": "fine", "joint": None, "value": None, "message": f"robot '{log.name}' holds and tracks within B"}
+
+
+def _gravity(member: Member, log: RobotLog) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
+    """G(q) of the arm itself, and how the message names it: the controller's model, or for an
+    adaptive controller (whose model holds the estimates) the plant's parameters where known,
+    else the URDF's."""
+    law = member.controller.adaptive
+    if law is None:
+        return member.robot.gravity, ""
+    true = log.adaptation.true if log.adaptation is not None else None
+    theta, whose = (law.nominal, " (the URDF's parameters)") if true is None else (true, " (the plant's parameters)")
+    return (lambda q: law.gravity(q, theta)), whose
 
 
 def condition_note(name: str, bound: dict[str, Any]) -> str | None:

@@ -22,7 +22,8 @@ from ..analysis.pose import check_pose
 from ..errors import ConfigurationError, DiscreteTimeWarning
 from ..scenario.loading import Scenario, load_scenario
 from ..scenario.specs import FRANKA
-from ..sim.plant import check_plant_step, stepper, team_plants
+from ..sim.kinds import stepper, team_plants
+from ..sim.plant import check_plant_step
 from ..team.graph import Team
 from .exits import EXIT_OK, EXIT_USAGE
 

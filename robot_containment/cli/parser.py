@@ -8,7 +8,7 @@ import sys
 from collections.abc import Callable
 from typing import NoReturn
 
-from ..sim.plant import PLANT_KINDS, all_integrator_names
+from ..sim.kinds import PLANT_KINDS, all_integrator_names
 from .check import check
 from .console import one_line
 from .exits import EXIT_USAGE

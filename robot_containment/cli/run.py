@@ -15,7 +15,7 @@ from ..results import ResultsFolder, check_name_part, check_output_file, prepare
 from ..scenario.loading import Scenario, load_scenario
 from ..scenario.running import RunOutcome, run_scenario
 from ..scenario.specs import FRANKA
-from ..sim.plant import integrator_options
+from ..sim.kinds import integrator_options
 from ..sim.result import Result
 from ..team.graph import Team
 from . import franka_run

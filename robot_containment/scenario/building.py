@@ -26,8 +26,9 @@ from ..errors import MeshNotFoundError, RobotContainmentError, ScenarioError, Ta
 from ..model.loading import shipped_urdf_dir
 from ..model.meshes import WITHOUT_MESHES
 from ..model.robot import Robot
+from ..sim.kinds import integrator_options, make_plant
 from ..sim.perturbation import perturbed_model
-from ..sim.plant import Plant, integrator_options, make_plant
+from ..sim.plant import Plant
 from ..team.graph import Follower, Leader, LeaderAcceleration, Member, Team, start_state
 from .context import Context, argument, join, show
 from .specs import FOLLOWER_KEYS, FRANKA, LEADER_KEYS, RobotSpec, ScenarioSpec

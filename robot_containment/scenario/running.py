@@ -68,7 +68,7 @@ def run_scenario(
         scenario: A loaded scenario (`load_scenario`, `parse_scenario`).
         duration: [s] Overrides the scenario's duration.
         dt: [s] Overrides the integration step.
-        integrator: Overrides the integrator (`sim.plant.integrator_options`: "rk4", "heun" or
+        integrator: Overrides the integrator (`sim.kinds.integrator_options`: "rk4", "heun" or
             "euler" for a pinocchio plant, MuJoCo's "rk4", "euler", "implicit", "implicitfast").
         control_period: [s] Overrides the control period (sample-and-hold control).
         log_every: Log every N-th step (and the last).

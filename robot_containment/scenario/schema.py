@@ -40,8 +40,9 @@ from typing import Any
 from .. import validate
 from ..errors import ConfigurationError
 from ..realtime.franka.command import PERIOD
+from ..sim.kinds import integrator_options, plant_class
 from ..sim.options import check_noise, check_sampled, run_timing
-from ..sim.plant import SteppedPlant, integrator_options, plant_class
+from ..sim.plant import SteppedPlant
 from ..team import rules
 from ..team.weights import WEIGHT_TOLERANCE
 from ..viz import options as viewer_options

@@ -22,7 +22,7 @@ from ..control.policies import JointLimitGuard, SingularityPolicy
 from ..realtime.franka.library import REALTIME, ipv4
 from ..realtime.franka.loop import LATE_AFTER
 from ..realtime.franka.model import FLANGE
-from ..sim.plant import PLANT_KINDS, all_integrator_names
+from ..sim.kinds import PLANT_KINDS, all_integrator_names
 from ..team.graph import robot_name
 from ..team.rules import ACCELERATIONS, acceleration_cutoff
 from ..viz import options as viewer_options
@@ -161,7 +161,9 @@ class AdaptationSpec:
     terms: str = documented("\"full\" (every inertial parameter) or \"gravity\" (masses and first moments)",
                             choice(TERMS), default=ADAPTATION.terms)
     mass_range: tuple[float, float] = documented("each body's mass within these factors of the URDF's",
-                                                 vector(2, non_negative=True), default=ADAPTATION.mass_range)
+                                                 Value("list of 2 numbers, 0 < low <= 1 <= high",
+                                                       lambda ctx, v, k: ctx.vector(v, k, 2)),
+                                                 default=ADAPTATION.mass_range)
     payload: float | None = documented("extra mass allowed on the bodies carrying the task frames",
                                        number(non_negative=True), default=ADAPTATION.payload, units="kg",
                                        default_doc="half the arm's moving mass")
@@ -376,7 +378,7 @@ class ScenarioSpec:
     dt: float = documented("the integration step", checked_by("number > 0"), default=1e-3, units="s")
     integrator: str = documented("how the plants are stepped: the package's integrators (\"rk4\", \"heun\", \"euler\") "
                                  "a pinocchio plant, MuJoCo's (\"rk4\", \"euler\", \"implicit\", \"implicitfast\") "
-                                 "a mujoco plant (`sim.plant.integrator_options`)", INTEGRATOR, default="rk4")
+                                 "a mujoco plant (`sim.kinds.integrator_options`)", INTEGRATOR, default="rk4")
     control_period: float | None = documented("sample-and-hold control at this period, a whole multiple of dt shorter "
                                               "than the run", checked_by("number > 0"), default=None, units="s",
                                               default_doc="continuous-time control")

@@ -82,20 +82,32 @@ def adaptive_law(member: Member, control_period: float | None, integrated: bool)
     return law
 
 
-def true_parameters(law: AdaptiveLaw, plant: Plant | None) -> tuple[pin.Model | None, np.ndarray | None, str]:
+def true_parameters(law: AdaptiveLaw, plant: Plant | None) -> tuple[pin.Model | None, np.ndarray | None, str, str]:
     """The plant's rigid-body model and values of theta, or None and why they are not known (None:
-    a real arm). The bodies' parameters come from the plant's model (it must have the controller's
-    joints), the joint terms from its friction (viscous b, Coulomb c) and armature."""
+    a real arm); and why V_a is not a storage of the run although they are ("" when it is). The
+    bodies' parameters come from the plant's model (it must have the controller's joints), the
+    joint terms from its friction (viscous b, Coulomb c) and armature. A plant term the law does
+    not estimate (friction or rotor inertia outside `law.kinds`) is outside theta: the storage
+    argument does not cover it, so V_a may rise (the caveat names it and the option that estimates it)."""
     if plant is None:
-        return None, None, "a real arm: its parameters are what is estimated"
+        return None, None, "a real arm: its parameters are what is estimated", ""
     model = plant.rigid_body_model()
     if model is None:
-        return None, None, f"a {type(plant).__name__}'s rigid-body parameters are not known to the package"
+        return None, None, f"a {type(plant).__name__}'s rigid-body parameters are not known to the package", ""
     if list(model.names) != list(law.robot.model.names) or model.nv != law.n:
-        return None, None, "the plant's model does not have the controller's joints"
+        return None, None, "the plant's model does not have the controller's joints", ""
     zero = np.zeros(law.n)
     viscous, coulomb = (plant.viscous, plant.coulomb) if isinstance(plant, OdePlant) else (zero, zero)
-    return model, law.theta_of(model, viscous, coulomb), ""
+    terms = {"viscous": (viscous, "viscous friction (up to {:.3g} N m s/rad)", 'friction="viscous"'),
+             "coulomb": (coulomb, "Coulomb friction (up to {:.3g} N m)", 'friction="viscous+coulomb"'),
+             "rotor_inertia": (np.asarray(model.armature) - np.asarray(law.robot.model.armature),
+                               "rotor inertia other than the model's (up to {:.3g} kg m^2)", "rotor_inertia=True")}
+    missing = [(what.format(float(np.abs(values).max())), option) for kind, (values, what, option) in terms.items()
+               if kind not in law.kinds and np.any(values != 0)]
+    caveat = ("" if not missing else
+              f"the plant has {' and '.join(m for m, _ in missing)} that the law does not estimate, outside the "
+              f"storage argument: V_a may rise (Adaptation({', '.join(o for _, o in missing)}) estimates it)")
+    return model, law.theta_of(model, viscous, coulomb), "", caveat
 
 
 class AdaptiveMember:
@@ -128,11 +140,11 @@ class AdaptiveMember:
         self._rates = np.zeros((stages, p))  # k_s of the tracking term
         self._work = np.zeros(stages)  # qd_s^T tau_s
         self._friction = np.zeros((stages, p))  # the friction-power rows at the stages
-        model, true, note = true_parameters(law, plant)
+        model, true, note, caveat = true_parameters(law, plant)
         self._plant = None if model is None else (model, model.createData())
         nan = np.full(rows, np.nan)
         self.log = AdaptationLog(law.names(), np.full((rows, p), np.nan), law.nominal.copy(), true, note,
-                                 nan.copy(), nan.copy(), np.zeros(rows, dtype=bool))
+                                 nan.copy(), nan.copy(), np.zeros(rows, dtype=bool), caveat=caveat)
         self._pulls = law.pulls
 
     def read(self) -> None:

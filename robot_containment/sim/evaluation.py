@@ -31,7 +31,8 @@ from ..errors import ConfigurationError
 from ..kernel.binding import MODE_CONTINUOUS
 from ..validate import positive
 from .engine import TeamEngine
-from .plant import OdePlant, team_plants
+from .kinds import team_plants
+from .plant import OdePlant
 
 if TYPE_CHECKING:
     from ..team.graph import Member, Team

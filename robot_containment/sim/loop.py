@@ -30,8 +30,9 @@ from ..validate import integer
 from . import diagnosis, memory
 from .engine import TeamEngine
 from .integrators import Integrator, make_integrator
+from .kinds import team_plants
 from .options import Timing, check_noise, check_sampled, run_timing
-from .plant import OdePlant, Plant, SteppedPlant, team_plants
+from .plant import OdePlant, Plant, SteppedPlant
 from .recording import RunRecorder
 from .result import Result, RobotLog
 
@@ -66,7 +67,7 @@ def simulate(
         dt: [s] The integration step.
         integrator: An `Integrator` or its name: "rk4" (None: the default), "heun", "euler"
             (semi-implicit); the controllers are evaluated at every stage (ODE plants). The plants
-            built of a stepped kind step with it by name (`sim.plant.integrator_options`: MuJoCo's
+            built of a stepped kind step with it by name (`sim.kinds.integrator_options`: MuJoCo's
             "rk4" (None: the default), "euler", "implicit" or "implicitfast"); a stepped plant
             given in `plants` must have been built with it (None: with any).
         control_period: [s] Sample-and-hold control at this period (a multiple of dt, shorter

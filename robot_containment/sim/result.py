@@ -26,6 +26,8 @@ class AdaptationLog:
         inside: (rows,) Whether theta_hat lies in the parameter set Theta.
         updates: The updates of the run (one per control instant).
         pulls: Updates whose projection needed the fallback pull (`ParameterSet.project`).
+        caveat: Why V_a is not a storage of this run although `true` is known (the plant has
+            terms the law does not estimate, such as friction), "" when it is.
     """
 
     names: tuple[str, ...]
@@ -38,6 +40,7 @@ class AdaptationLog:
     inside: np.ndarray
     updates: int = 0
     pulls: int = 0
+    caveat: str = ""
 
 
 @dataclass

@@ -159,13 +159,24 @@ def _grid_figure(rows: Any, keys: list[str], metrics: list[tuple[str, str]]) -> 
         if len(keys) == 2:
             _heatmap(ax, rows, keys, column, label)
         else:
+            missing: list[str] = []
             for key in keys if len(keys) > 1 else keys[:1]:
                 grouped = rows.groupby(f"param:{key}")[column]
                 x = np.array(sorted(grouped.groups), dtype=float)
-                ax.plot(x, grouped.median().reindex(x).to_numpy(), "o-", label=key)
+                median = grouped.median().reindex(x).to_numpy(dtype=float)
+                ax.plot(x, median, "o-", label=key)
+                missing += [f"{v:g}" for v in x[~np.isfinite(median)]]
                 if len(keys) > 1:
                     ax.fill_between(x, grouped.min().reindex(x), grouped.max().reindex(x), alpha=0.2)
-            ax.set_xlabel(keys[0] if len(keys) == 1 else "grid value")
+            never = "never" if ".within" in column else "no value"
+            if missing and not np.isfinite(rows[column].to_numpy(dtype=float)).any():
+                values = rows[[f"param:{key}" for key in keys]].to_numpy(dtype=float)
+                pad = 0.05 * max(float(values.max() - values.min()), 1.0)
+                ax.set_xlim(float(values.min()) - pad, float(values.max()) + pad)
+                ax.set_yticks([])
+                ax.text(0.5, 0.5, f"{never} at any grid value", ha="center", va="center", transform=ax.transAxes)
+            ax.set_xlabel((keys[0] if len(keys) == 1 else "grid value")
+                          + (f"  ({never} at {', '.join(missing)})" if missing else ""))
             ax.set_ylabel(label)
             if len(keys) > 1:
                 ax.legend(fontsize=7)

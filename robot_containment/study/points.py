@@ -79,6 +79,12 @@ class Point:
 def apply_key(data: dict[str, Any], key: str, value: Any, *, label: str | None = None) -> None:
     """Set `value` at the dotted `key` of raw scenario data, creating missing tables.
 
+    A key names the value the run uses: a path into a robot's table that the robot inherits from
+    `[defaults]` (`follower.adaptation.gamma` with `adaptation` set in [defaults] only) starts from
+    a copy of the inherited table, so its other keys stay; a path through `true` where a table of
+    options is taken (`adaptation = true`, `limit_guard = true`: the defaults) starts from the
+    empty table.
+
     Args:
         data: Raw scenario TOML data (changed in place).
         key: A dotted key (`follower.sigma`, `leaders[1].q0`).
@@ -91,7 +97,14 @@ def apply_key(data: dict[str, Any], key: str, value: Any, *, label: str | None =
     label = label or key
     path = split_key(key)
     node: Any = data
+    robot_depth = 1 if path[0] == "follower" else 2 if path[0] in ("leaders", "followers") else -1
     for depth, part in enumerate(path):
+        if depth == robot_depth and isinstance(node, dict) and part not in node and len(path) > depth + 1:
+            inherited = data.get("defaults", {}).get(part) if isinstance(data.get("defaults"), dict) else None
+            if inherited is not None:
+                node[part] = copy.deepcopy(inherited)
+        if isinstance(node, dict) and node.get(part) is True and len(path) > depth + 1:
+            node[part] = {}
         last = depth == len(path) - 1
         where = render(path[:depth]) or "the scenario's top level"
         if isinstance(part, int):

@@ -106,11 +106,12 @@ def _check_metrics(study: Study, robots: list[RobotInfo]) -> None:
     known = metric_names(robots)
     for pattern in study.metrics:
         if not any(fnmatch.fnmatchcase(name, pattern) or fnmatch.fnmatchcase(pattern, name) for name in known):
-            from .tasks import FOLLOWER_METRICS, ROBOT_METRICS, TEAM_METRICS
+            from .tasks import ADAPTIVE_METRICS, FOLLOWER_METRICS, ROBOT_METRICS, TEAM_METRICS
 
             raise StudyError(f"{study.path}: metrics: '{pattern}' matches no metric; metrics are R.<name> for R in "
                              f"{[r.name for r in robots]} and <name> in {[*ROBOT_METRICS, 'error_at_<t>s']}, for followers "
-                             f"also {list(FOLLOWER_METRICS)}, and {list(TEAM_METRICS)} (patterns like 'F.*' work)",
+                             f"also {list(FOLLOWER_METRICS)}, for adaptive robots {list(ADAPTIVE_METRICS)}, and "
+                             f"{list(TEAM_METRICS)} (patterns like 'F.*' work)",
                              key="metrics", value=pattern)
 
 

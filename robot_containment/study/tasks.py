@@ -15,6 +15,9 @@ Metric names (R is a robot's name; lengths in m, times in s, torques in N m):
   ``F.hull_distance_rms_second_half`` (distance to the leaders' convex hull), ``F.within_1mm_of_hull_from_s``
   (NaN: never stays within 1 mm), ``F.outside_hull_final`` (more than 1 mm from the hull at the end),
   ``F.containment_error_final``, ``F.closed_form_distance_final``;
+- per adaptive robot: ``R.adaptation_pulls`` (updates whose projection needed its fallback pull),
+  ``R.V_a_final``, ``R.V_a_min``, ``R.V_a_max_rise`` [J] (its storage V_a, NaN where the plant's
+  values are not known), ``R.adaptation_failed`` (its run has the ``adaptation`` flag);
 - ``balance_residual_max``, ``balance_residual_relative`` (storage-function balance, docs/specification.rst, "The law"),
   ``accuracy_ok``, ``V_final``;
 - ``wall_time_s`` (simulation only), ``status`` ("ok" or "failed"), ``error``, ``n_warnings``, ``warnings``
@@ -40,6 +43,7 @@ ROBOT_METRICS = ("error_final", "error_rms_second_half", "error_max_second_half"
 FOLLOWER_METRICS = ("hull_distance_final", "hull_distance_max_after_1s", "hull_distance_rms_second_half",
                     "within_1mm_of_hull_from_s", "outside_hull_final", "containment_error_final",
                     "closed_form_distance_final")
+ADAPTIVE_METRICS = ("adaptation_pulls", "V_a_final", "V_a_min", "V_a_max_rise", "adaptation_failed")
 TEAM_METRICS = ("balance_residual_max", "balance_residual_relative", "accuracy_ok", "V_final")
 ALWAYS = ("status", "error", "wall_time_s", "n_warnings", "warnings", "flags")
 
@@ -159,6 +163,12 @@ def outcome_metrics(outcome: Any) -> dict[str, Any]:
         out[f"{name}.min_manipulability"] = float(robot["min_manipulability"])
         after = robot["stability_bound"]["after_1s"]
         out[f"{name}.stability_margin_after_1s"] = float(after["bound"] - after["phi_max"])
+        adapted = robot.get("adaptation")
+        if adapted is not None:
+            out[f"{name}.adaptation_pulls"] = int(adapted["pulls"])
+            for key in ("V_a_final", "V_a_min", "V_a_max_rise"):
+                out[f"{name}.{key}"] = math.nan if adapted[key] is None else float(adapted[key])
+            out[f"{name}.adaptation_failed"] = any(f["kind"] == "adaptation" and f["robot"] == name for f in summary["flags"])
         if name in per_follower:
             cont = per_follower[name]
             dist = cont["hull_distance"]
@@ -194,4 +204,5 @@ def metric_names(robots: list[Any]) -> list[str]:
     names = [f"{r.name}.{m}" for r in robots for m in ROBOT_METRICS]
     names += [f"{r.name}.error_at_*s" for r in robots]
     names += [f"{r.name}.{m}" for r in robots if r.role == "follower" for m in FOLLOWER_METRICS]
+    names += [f"{r.name}.{m}" for r in robots for m in ADAPTIVE_METRICS]  # present for adaptive robots
     return names + list(TEAM_METRICS) + list(ALWAYS)

@@ -12,17 +12,10 @@ from robot_containment.control.references import Constant, Harmonic
 from robot_containment.errors import ConfigurationError, DivergenceError
 from robot_containment.model.paper_arms import PAPER_ARMS
 from robot_containment.model.robot import paper_robot
+from robot_containment.sim.kinds import PLANT_KINDS, make_plant, plant_class
 from robot_containment.sim.loop import simulate
 from robot_containment.sim.perturbation import perturbed_model
-from robot_containment.sim.plant import (
-    COULOMB_VELOCITY,
-    PLANT_KINDS,
-    OdePlant,
-    PinocchioPlant,
-    SteppedPlant,
-    make_plant,
-    plant_class,
-)
+from robot_containment.sim.plant import COULOMB_VELOCITY, OdePlant, PinocchioPlant, SteppedPlant
 from robot_containment.team.graph import Leader, Team
 
 ARMS = {s.name: s for s in PAPER_ARMS}

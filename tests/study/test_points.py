@@ -52,6 +52,26 @@ def test_apply_key_sets_replaces_and_creates_tables() -> None:
         apply_key(data, "defaults[0]", 1.0)
 
 
+def test_a_key_into_a_table_a_robot_inherits_from_defaults_keeps_the_tables_other_keys() -> None:
+    """From a stranger's trial: a grid over "follower.adaptation.gamma" with `adaptation = {
+    friction = "viscous+coulomb" }` in [defaults] made the follower's table {gamma} alone, so the
+    points also estimated no Coulomb friction. The key names the value the run uses."""
+    data = {"defaults": {"adaptation": {"friction": "viscous+coulomb"}, "plant": {"mass_scale": 1.2, "viscous_friction": 0.05},
+                         "limit_guard": True},
+            "leaders": [{"name": "L"}], "follower": {"name": "F", "adaptation": {"gamma": 3.0}}}
+    apply_key(data, "leaders[0].adaptation.gamma", 0.5)
+    apply_key(data, "leaders[0].plant.mass_scale", 0.9)
+    apply_key(data, "follower.adaptation.bandwidth", 2.0)  # the robot's own table: only that key changes
+    apply_key(data, "leaders[0].limit_guard.margin", 0.1)  # true is the defaults' table
+    assert data["leaders"][0] == {"name": "L", "adaptation": {"friction": "viscous+coulomb", "gamma": 0.5},
+                                  "plant": {"mass_scale": 0.9, "viscous_friction": 0.05}, "limit_guard": {"margin": 0.1}}
+    assert data["follower"]["adaptation"] == {"gamma": 3.0, "bandwidth": 2.0}
+    assert data["defaults"]["adaptation"] == {"friction": "viscous+coulomb"} and data["defaults"]["limit_guard"] is True
+    truth = {"defaults": {"adaptation": True}}
+    apply_key(truth, "defaults.adaptation.gamma", 2.0)
+    assert truth == {"defaults": {"adaptation": {"gamma": 2.0}}}
+
+
 @pytest.mark.slow
 def test_draws_are_reproducible_point_by_point(tmp_path: Path) -> None:
     _, _, few = prepare(write_study(tmp_path, DRAWS.format(samples=3, seed=7), "few"))

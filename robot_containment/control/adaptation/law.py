@@ -50,11 +50,13 @@ libfranka diverge, and UR5 with two periods of delay.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from ...errors import DiscreteTimeWarning
 from ...kernel.estimates import least_squares_step
 from ...model.regressor import BODY_PARAMETERS, PARAMETER_NAMES, Regressor, dynamic_parameters, pseudo_inertia_map
 from ...model.robot import Robot
@@ -168,6 +170,7 @@ class AdaptiveLaw:
         n, p = self.n, self.space.size
         omega = float(np.min(np.asarray(sigma) / np.diag(M)))
         bandwidth = min(config.bandwidth * omega, math.sqrt(SAMPLED_LIMIT * omega / self.period))
+        self._check_sampled(robot, config.gamma * self.period * bandwidth**2 / omega, config.gamma)
         zero = np.zeros(n)
         excitations = [self.regressor.gravity(q)] + [self.regressor.torque(q, zero, zero, unit) - self.regressor.gravity(q)
                                                      for unit in np.eye(n)]
@@ -194,6 +197,18 @@ class AdaptiveLaw:
             start = self.space.body_size + n * k
             gain[start : start + n, start : start + n] = np.diag(bandwidth**2 * np.diag(M))
         return config.gamma * gain
+
+    @staticmethod
+    def _check_sampled(robot: Robot, ratio: float, gamma: float) -> None:
+        """A `DiscreteTimeWarning` when T omega_a^2 / omega (`ratio`) is beyond 1, the sampled loop's
+        limit without delay (module docstring): the estimates then oscillate and leave their set."""
+        if ratio > 1.0 + 1e-9:  # gamma = 4 at the default cap is the limit itself
+            warnings.warn(DiscreteTimeWarning(
+                f"robot '{robot.name}': Adaptation(gamma={gamma:g}) puts the sampled loop of phi and the estimates at "
+                f"T omega_a^2 / omega = {ratio:.3g}, beyond the 1 it is stable below without delay (1 / (1 + d) with d "
+                f"periods of delay; the default is {SAMPLED_LIMIT:g} at most): the estimates will oscillate and leave "
+                f"their set. Use gamma <= {gamma / ratio:.3g}, or a shorter control period", robot=robot.name,
+                value=ratio), stacklevel=4)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -291,6 +306,11 @@ class AdaptiveLaw:
         """The diagonals of the joint-term columns with the friction at the velocity w: w (viscous),
         tanh(w / v_c) (Coulomb), zetadot (rotor)."""
         return {"viscous": w, "coulomb": np.tanh(w / self.config.coulomb_velocity), "rotor_inertia": zetadot}
+
+    def gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """G(q; theta) [N m]: the gravity torque of the arm whose parameters are `theta` (laid out as
+        theta_hat, `theta_of`), Y_G(q) theta over the bodies' columns."""
+        return self.regressor.gravity(q)[:, self._columns] @ np.asarray(theta)[: self.space.body_size]
 
     def largest_gravity(self, configurations: np.ndarray) -> np.ndarray:
         """Omega_i of (10) over Theta: an upper bound of |G_i(q; theta)| [N m] for every theta in
