@@ -8,13 +8,15 @@ the storage function of the adaptive law (docs/mathematics.rst, "The adaptive la
 continuous-time closed loop it never increases, and it is a sum of terms that are >= 0 while the
 saturation keeps (10)'s premise (W >= 0); under sample-and-hold control it may rise by the
 sampling error, which shrinks with the control period (at most 0.3 % of V_a(0) on UR5 and the
-Panda at a 5 ms period, none at 1 ms). Its largest rise above its running minimum and its
-least value are reported, and the run is flagged (`adaptation_flag`) when V_a rises by more than
-RISE_FRACTION of V_a(0) or falls below zero (a wrong sign, a broken projection, a gain beyond the
-sampled loop's limit, estimates whose torques the saturation cuts), when the projection needed
-its fallback pull at more than PULL_FRACTION of the updates, or when the estimates left their
-set. A plant with terms the law does not estimate (`AdaptationLog.caveat`) has no such storage:
-then V_a is reported with the caveat and not flagged.
+Panda at a 5 ms period, none at 1 ms; 12 % in the fast start of a paper-sim leader at 1 ms, none
+at 0.5 ms). Its largest rise above its running minimum and its least value are reported. The run
+is flagged (`adaptation_flag`) when V_a falls below zero (estimates whose torques the saturation
+cuts, W < 0) or ends above its start (a wrong sign, a broken projection), when the projection
+needed its fallback pull at more than PULL_FRACTION of the updates (a gain beyond the sampled
+loop's limit), or when the estimates left their set; a rise of more than RISE_FRACTION of V_a(0)
+on the way is a note (`adaptation_note`). A plant with terms the law does not estimate
+(`AdaptationLog.caveat`) has no such storage: then V_a is reported with the caveat, neither
+flagged nor noted.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 if TYPE_CHECKING:
     from ..sim.result import RobotLog
 
-RISE_FRACTION = 0.05  # of V_a(0): a larger rise flags the run (module docstring)
+RISE_FRACTION = 0.05  # of V_a(0): a larger rise is noted, a larger net rise or fall below zero flagged
 PULL_FRACTION = 0.01  # of the updates: more fallback pulls flag the run
 
 
@@ -49,14 +51,16 @@ def largest_rise(values: np.ndarray) -> float:
     return float(max(0.0, np.max(values - np.minimum.accumulate(values))))
 
 
-def adaptation_summary(log: RobotLog) -> dict[str, Any] | None:
-    """The `adaptation` entry of a robot in `summary.json`, or None for a robot that does not adapt.
+def adaptation_summary(log: RobotLog, t: np.ndarray) -> dict[str, Any] | None:
+    """The `adaptation` entry of a robot in `summary.json` (`t` [s]: the logged times), or None for
+    a robot that does not adapt.
 
     Keys: updates, pulls (projections that needed the fallback), inside (theta_hat in Theta at
     every logged step), V_a0 / V_a_final / V_a_min / V_a_max_rise [J] (None without the plant's
-    values; the rise above the running minimum), mass (per adapted body: nominal, final estimate,
-    plant [kg]) and joint_terms (per kind and joint: final estimate, plant), note (why the plant's
-    values are not known), caveat (why V_a is not a storage of this run, `AdaptationLog.caveat`).
+    values; the rise above the running minimum) and V_a_max_rise_at_s [s] (when it peaked), mass
+    (per adapted body: nominal, final estimate, plant [kg]) and joint_terms (per kind and joint:
+    final estimate, plant), note (why the plant's values are not known), caveat (why V_a is not a
+    storage of this run, `AdaptationLog.caveat`).
     """
     adaptation = log.adaptation
     if adaptation is None:
@@ -83,6 +87,8 @@ def adaptation_summary(log: RobotLog) -> dict[str, Any] | None:
         "V_a_final": float(storage[-1]) if storage is not None else None,
         "V_a_min": float(np.min(storage)) if storage is not None else None,
         "V_a_max_rise": largest_rise(storage) if storage is not None else None,
+        "V_a_max_rise_at_s": (float(t[int(np.argmax(storage - np.minimum.accumulate(storage)))])
+                              if storage is not None else None),
         "mass": masses,
         "joint_terms": joints,
         "note": adaptation.note,
@@ -103,14 +109,26 @@ def adaptation_flag(name: str, entry: dict[str, Any]) -> str | None:
         if entry["V_a_min"] < -RISE_FRACTION * start:
             problems.append(f"its storage V_a fell from {entry['V_a0']:.4g} J to {entry['V_a_min']:.4g} J, below zero "
                             "(W < 0: the saturation cut torques the estimated model asked for)")
-        if entry["V_a_max_rise"] > RISE_FRACTION * start:
-            problems.append(f"its storage V_a rose by {entry['V_a_max_rise']:.3g} J ({100 * entry['V_a_max_rise'] / start:.3g} "
-                            f"% of V_a(0))" if start > 0 else f"its storage V_a rose by {entry['V_a_max_rise']:.3g} J")
+        if entry["V_a_final"] > (1.0 + RISE_FRACTION) * start:
+            problems.append(f"its storage V_a ended above its start ({entry['V_a0']:.4g} -> {entry['V_a_final']:.4g} J): "
+                            "the law did not dissipate")
     if not problems:
         return None
     return (f"robot '{name}': the adaptive law's guarantee did not hold: {'; '.join(problems)}. Lower the adaptation "
             "gain (Adaptation(gamma=...) below 1; above 1 the sampled loop of the estimates is near its limit), or a "
             "shorter control period")
+
+
+def adaptation_note(name: str, entry: dict[str, Any]) -> str | None:
+    """The note of an adaptive robot whose V_a rose by more than RISE_FRACTION of V_a(0) on the way
+    and did not end above its start (the sampled loop's error at its control period: on a paper-sim
+    leader 12 % at 1 ms, none at 0.5 ms), or None."""
+    if entry["V_a0"] is None or entry["caveat"] or entry["V_a_max_rise"] <= RISE_FRACTION * max(entry["V_a0"], 0.0):
+        return None
+    share = f" ({100 * entry['V_a_max_rise'] / entry['V_a0']:.3g} % of V_a(0))" if entry["V_a0"] > 0 else ""
+    return (f"robot '{name}': the adaptive law's storage V_a rose by {entry['V_a_max_rise']:.3g} J{share} up to t = "
+            f"{entry['V_a_max_rise_at_s']:.4g} s before falling again: the sampled loop's error at this control period "
+            "(a shorter period removes it)")
 
 
 def adaptation_line(name: str, entry: dict[str, Any]) -> str:

@@ -7,7 +7,7 @@ closed-form point (I - A_FF)^-1 A_FL X_L, and when it stays within 1 mm. The sto
 and the accuracy verdict (`storage.py`). `flags` lists what a reader must know (an arm that
 cannot hold or saturates, a joint past its limit, an adaptive law whose guarantee failed, an
 inaccurate run); `notes` what qualifies the guarantees (the paper's sufficient condition (10)
-not met), as data.
+not met, an adaptive storage that rose on the way), as data.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..team.graph import closed_form_points, coupling_matrices
-from .adaptation import adaptation_flag, adaptation_summary
+from .adaptation import adaptation_flag, adaptation_note, adaptation_summary
 from .metrics import HULL_TOLERANCE, first_unsaturated, hull_distance, settle_time
 from .stability import stability_bounds
 from .storage import accuracy
@@ -137,12 +137,14 @@ def summarize_with_containment(result: Any, team: Any, scenario_name: str,
                 "verdict": holding,
             }
         )
-        adapted = adaptation_summary(log)
+        adapted = adaptation_summary(log, t)
         if adapted is not None:
             robots[-1]["adaptation"] = adapted
-            failed = adaptation_flag(log.name, adapted)
+            failed, rose = adaptation_flag(log.name, adapted), adaptation_note(log.name, adapted)
             if failed is not None:
                 flags.append({"kind": "adaptation", "robot": log.name, "message": failed})
+            elif rose is not None:
+                notes.append({"kind": "adaptation_rise", "robot": log.name, "message": rose})
     V, residual = result.V, result.balance_residual
     verdict = accuracy(result)
     if not verdict.ok:

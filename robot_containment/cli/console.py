@@ -137,11 +137,14 @@ def print_summary(summary: dict[str, Any], out: Path) -> None:
         if isinstance(verdict, dict) and verdict.get("kind") not in (None, "fine"):
             print(f"    {verdict['kind'].replace('_', ' ')}: {verdict['message']}")
     failed = {flag["robot"]: flag["message"] for flag in summary.get("flags", []) if flag.get("kind") == "adaptation"}
+    rose = {note["robot"]: note["message"] for note in summary.get("notes", []) if note.get("kind") == "adaptation_rise"}
     for robot in summary["robots"]:
         if robot.get("adaptation"):
             print(adaptation_line(robot["name"], robot["adaptation"]))
             if robot["name"] in failed:
                 print(f"    FAILED: {failed[robot['name']]}")
+            elif robot["name"] in rose:
+                print(f"    note: {rose[robot['name']]}")
     unproved = [note["robot"] for note in summary.get("notes", []) if note.get("kind") == "condition_10"]
     if unproved:
         print(f"  note: the paper's sufficient condition (10) does not certify {', '.join(unproved)} (sufficient, not "

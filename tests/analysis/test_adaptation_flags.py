@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from robot_containment import Adaptation, Controller
-from robot_containment.analysis.adaptation import largest_rise
+from robot_containment.analysis.adaptation import adaptation_flag, adaptation_note, largest_rise
 from robot_containment.errors import DiscreteTimeWarning
 from robot_containment.model.robot import Robot
 from robot_containment.scenario.loading import load_scenario
@@ -104,3 +104,23 @@ def test_the_largest_rise_is_above_the_running_minimum():
     """A storage that falls and rises again rose, though it stays below its start."""
     assert largest_rise(np.array([1.0, 0.5, 0.8, 0.6])) == pytest.approx(0.3)
     assert largest_rise(np.array([1.0, 0.5, 0.4])) == 0.0
+
+
+def _entry(**values):
+    entry = {"inside": True, "pulls": 0, "updates": 1000, "V_a0": 2.0, "V_a_final": 1.0, "V_a_min": 1.0,
+             "V_a_max_rise": 0.0, "V_a_max_rise_at_s": 0.0, "caveat": ""}
+    return {**entry, **values}
+
+
+def test_a_rise_on_the_way_is_a_note_and_a_net_rise_or_a_fall_below_zero_a_flag():
+    """The sampled loop may raise V_a on the way (a paper-sim leader's fast start at 1 ms: 12 %, none
+    at 0.5 ms): a note naming when, not a failure. Ending above the start, or below zero, is one."""
+    assert adaptation_flag("L", _entry(V_a_max_rise=0.24, V_a_max_rise_at_s=0.18)) is None
+    note = adaptation_note("L", _entry(V_a_max_rise=0.24, V_a_max_rise_at_s=0.18))
+    assert note is not None and "rose by 0.24 J (12 % of V_a(0)) up to t = 0.18 s" in note
+    assert adaptation_note("L", _entry(V_a_max_rise=0.09)) is None  # within 5 %
+    assert "ended above its start" in adaptation_flag("L", _entry(V_a_final=2.2, V_a_max_rise=1.2))
+    assert "below zero" in adaptation_flag("L", _entry(V_a_min=-0.2, V_a_final=-0.2))
+    assert adaptation_flag("L", _entry(V_a_final=3.0, V_a_min=-1.0, caveat="friction")) is None  # no storage to judge
+    assert "fallback pull at 11 of 1000" in adaptation_flag("L", _entry(pulls=11))
+    assert adaptation_flag("L", _entry(pulls=10)) is None
