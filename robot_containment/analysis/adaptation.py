@@ -10,13 +10,14 @@ saturation keeps (10)'s premise (W >= 0); under sample-and-hold control it may r
 sampling error, which shrinks with the control period (at most 0.3 % of V_a(0) on UR5 and the
 Panda at a 5 ms period, none at 1 ms; 12 % in the fast start of a paper-sim leader at 1 ms, none
 at 0.5 ms). Its largest rise above its running minimum and its least value are reported. The run
-is flagged (`adaptation_flag`) when V_a falls below zero (estimates whose torques the saturation
-cuts, W < 0) or ends above its start (a wrong sign, a broken projection), when the projection
+is flagged (`adaptation_flag`) when V_a falls below zero or ends above its start, by more than
+RISE_FRACTION of V_a(0) (estimates whose torques the saturation cuts, W < 0; a wrong sign, a
+broken projection), when the projection
 needed its fallback pull at more than PULL_FRACTION of the updates (a gain beyond the sampled
 loop's limit), or when the estimates left their set; a rise of more than RISE_FRACTION of V_a(0)
 on the way is a note (`adaptation_note`). A plant with terms the law does not estimate
-(`AdaptationLog.caveat`) has no such storage: then V_a is reported with the caveat, neither
-flagged nor noted.
+(`AdaptationLog.caveat`) has no such storage: then V_a is reported with the caveat and not
+judged (the pulls and the parameter set still are).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
 
 RISE_FRACTION = 0.05  # of V_a(0): a larger rise is noted, a larger net rise or fall below zero flagged
 PULL_FRACTION = 0.01  # of the updates: more fallback pulls flag the run
+V_FLOOR = 1e-9  # [J] the least V_a(0) the fractions are taken of (as the accuracy verdict's V_floor)
 
 
 def adaptive_storage(log: RobotLog) -> np.ndarray:
@@ -43,12 +45,14 @@ def adaptive_storage(log: RobotLog) -> np.ndarray:
             + adaptation.parameter_storage)
 
 
-def largest_rise(values: np.ndarray) -> float:
-    """max over t of V(t) - min over s <= t of V(s): how far a storage function rose above its
-    running minimum (0 when it never rose)."""
+def largest_rise(values: np.ndarray) -> tuple[float, int]:
+    """(max over t of V(t) - min over s <= t of V(s), the row where it peaks): how far a storage
+    function rose above its running minimum (0 at row 0 when it never rose; NaN when unknown)."""
     if values.size == 0 or not math.isfinite(float(values[0])):
-        return math.nan
-    return float(max(0.0, np.max(values - np.minimum.accumulate(values))))
+        return math.nan, 0
+    rises = values - np.minimum.accumulate(values)
+    row = int(np.argmax(rises))
+    return float(max(0.0, rises[row])), row
 
 
 def adaptation_summary(log: RobotLog, t: np.ndarray) -> dict[str, Any] | None:
@@ -79,6 +83,7 @@ def adaptation_summary(log: RobotLog, t: np.ndarray) -> dict[str, Any] | None:
                             "plant": None if true is None else float(true[index])}
     known = true is not None
     storage = adaptive_storage(log) if known else None
+    rise, row = largest_rise(storage) if storage is not None else (math.nan, 0)
     return {
         "updates": adaptation.updates,
         "pulls": adaptation.pulls,
@@ -86,9 +91,8 @@ def adaptation_summary(log: RobotLog, t: np.ndarray) -> dict[str, Any] | None:
         "V_a0": float(storage[0]) if storage is not None else None,
         "V_a_final": float(storage[-1]) if storage is not None else None,
         "V_a_min": float(np.min(storage)) if storage is not None else None,
-        "V_a_max_rise": largest_rise(storage) if storage is not None else None,
-        "V_a_max_rise_at_s": (float(t[int(np.argmax(storage - np.minimum.accumulate(storage)))])
-                              if storage is not None else None),
+        "V_a_max_rise": rise if storage is not None else None,
+        "V_a_max_rise_at_s": float(t[row]) if storage is not None else None,
         "mass": masses,
         "joint_terms": joints,
         "note": adaptation.note,
@@ -105,25 +109,31 @@ def adaptation_flag(name: str, entry: dict[str, Any]) -> str | None:
     if entry["pulls"] > PULL_FRACTION * max(entry["updates"], 1):
         problems.append(f"the projection needed its fallback pull at {entry['pulls']} of {entry['updates']} updates")
     if entry["V_a0"] is not None and not entry["caveat"]:
-        start = max(entry["V_a0"], 0.0)
-        if entry["V_a_min"] < -RISE_FRACTION * start:
+        margin = RISE_FRACTION * _scale(entry)
+        if entry["V_a_min"] < -margin:
             problems.append(f"its storage V_a fell from {entry['V_a0']:.4g} J to {entry['V_a_min']:.4g} J, below zero "
                             "(W < 0: the saturation cut torques the estimated model asked for)")
-        if entry["V_a_final"] > (1.0 + RISE_FRACTION) * start:
+        if entry["V_a_final"] > entry["V_a0"] + margin:
             problems.append(f"its storage V_a ended above its start ({entry['V_a0']:.4g} -> {entry['V_a_final']:.4g} J): "
                             "the law did not dissipate")
     if not problems:
         return None
     return (f"robot '{name}': the adaptive law's guarantee did not hold: {'; '.join(problems)}. Lower the adaptation "
-            "gain (Adaptation(gamma=...) below 1; above 1 the sampled loop of the estimates is near its limit), or a "
-            "shorter control period")
+            "gain (Adaptation(gamma=...): the default 1 keeps the sampled loop at a quarter of its limit), or a shorter "
+            "control period")
+
+
+def _scale(entry: dict[str, Any]) -> float:
+    """[J] What RISE_FRACTION is of: V_a(0), at least V_FLOOR (an arm that starts at rest on its
+    reference has V_a(0) = 0, and rounding is no rise)."""
+    return max(float(entry["V_a0"]), V_FLOOR)
 
 
 def adaptation_note(name: str, entry: dict[str, Any]) -> str | None:
     """The note of an adaptive robot whose V_a rose by more than RISE_FRACTION of V_a(0) on the way
     and did not end above its start (the sampled loop's error at its control period: on a paper-sim
     leader 12 % at 1 ms, none at 0.5 ms), or None."""
-    if entry["V_a0"] is None or entry["caveat"] or entry["V_a_max_rise"] <= RISE_FRACTION * max(entry["V_a0"], 0.0):
+    if entry["V_a0"] is None or entry["caveat"] or entry["V_a_max_rise"] <= RISE_FRACTION * _scale(entry):
         return None
     share = f" ({100 * entry['V_a_max_rise'] / entry['V_a0']:.3g} % of V_a(0))" if entry["V_a0"] > 0 else ""
     return (f"robot '{name}': the adaptive law's storage V_a rose by {entry['V_a_max_rise']:.3g} J{share} up to t = "

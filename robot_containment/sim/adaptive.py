@@ -98,16 +98,28 @@ def true_parameters(law: AdaptiveLaw, plant: Plant | None) -> tuple[pin.Model | 
         return None, None, "the plant's model does not have the controller's joints", ""
     zero = np.zeros(law.n)
     viscous, coulomb = (plant.viscous, plant.coulomb) if isinstance(plant, OdePlant) else (zero, zero)
-    terms = {"viscous": (viscous, "viscous friction (up to {:.3g} N m s/rad)", 'friction="viscous"'),
-             "coulomb": (coulomb, "Coulomb friction (up to {:.3g} N m)", 'friction="viscous+coulomb"'),
+    terms = {"viscous": (viscous, "viscous friction (up to {:.3g} N m s/rad)"),
+             "coulomb": (coulomb, "Coulomb friction (up to {:.3g} N m)"),
              "rotor_inertia": (np.asarray(model.armature) - np.asarray(law.robot.model.armature),
-                               "rotor inertia other than the model's (up to {:.3g} kg m^2)", "rotor_inertia=True")}
-    missing = [(what.format(float(np.abs(values).max())), option) for kind, (values, what, option) in terms.items()
-               if kind not in law.kinds and np.any(values != 0)]
+                               "rotor inertia other than the model's (up to {:.3g} kg m^2)")}
+    missing = {kind: what.format(float(np.abs(values).max())) for kind, (values, what) in terms.items()
+               if kind not in law.kinds and np.any(values != 0)}
     caveat = ("" if not missing else
-              f"the plant has {' and '.join(m for m, _ in missing)} that the law does not estimate, outside the "
-              f"storage argument: V_a may rise (Adaptation({', '.join(o for _, o in missing)}) estimates it)")
+              f"the plant has {' and '.join(missing.values())} that the law does not estimate, outside the storage "
+              f"argument: V_a may rise (Adaptation({_estimating(law, set(missing))}) estimates them)")
     return model, law.theta_of(model, viscous, coulomb), "", caveat
+
+
+def _estimating(law: AdaptiveLaw, missing: set[str]) -> str:
+    """The `Adaptation` options under which `law` would also estimate the joint terms `missing`."""
+    wanted = set(law.kinds) | missing
+    friction = "+".join(kind for kind in ("viscous", "coulomb") if kind in wanted)
+    options = [] if law.config.terms == "full" else ['terms="full"']
+    if missing & {"viscous", "coulomb"}:
+        options.append(f"friction={friction!r}".replace("'", '"'))
+    if "rotor_inertia" in missing:
+        options.append("rotor_inertia=True")
+    return ", ".join(options)
 
 
 class AdaptiveMember:

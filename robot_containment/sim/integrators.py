@@ -117,14 +117,17 @@ class SemiImplicitEuler(Integrator):
 INTEGRATORS: dict[str, type[Integrator]] = {"rk4": RK4, "heun": Heun, "euler": SemiImplicitEuler}
 
 
-def make_integrator(integrator: str | Integrator) -> Integrator:
-    """The integrator called `integrator` ('rk4', 'heun', 'euler'), or the given instance.
+def make_integrator(integrator: str | Integrator | None) -> Integrator:
+    """The integrator called `integrator` ('rk4', 'heun', 'euler'; None: RK4, the default), or the
+    given instance.
 
     Raises:
         ConfigurationError: An unknown name.
     """
     if isinstance(integrator, Integrator):
         return integrator
+    if integrator is None:
+        return RK4()
     try:
         return INTEGRATORS[integrator]()
     except (KeyError, TypeError):

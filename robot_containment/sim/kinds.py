@@ -94,7 +94,7 @@ def stepper(plant: Plant, integrator: str | Integrator | None) -> str:
         return plant.integrator or plant.kind
     from .integrators import make_integrator
 
-    return make_integrator(integrator or "rk4").name
+    return make_integrator(integrator).name
 
 
 def _given_steps_so(plant: Plant, name: str, integrator: str | Integrator | None) -> None:
@@ -106,12 +106,15 @@ def _given_steps_so(plant: Plant, name: str, integrator: str | Integrator | None
     if integrator is None or not isinstance(plant, SteppedPlant):
         return
     wanted = integrator if isinstance(integrator, str) else integrator.name
-    if wanted != plant.integrator:
-        has = f"steps with {plant.integrator!r}" if plant.integrator else "steps itself, without a choice"
-        raise ConfigurationError(f"robot '{name}': its {plant.kind} plant, given by hand, {has}, and integrator = "
-                                 f"{wanted!r} does not rebuild it; build the plant with integrator={wanted!r} (e.g. "
-                                 "MujocoPlant(..., integrator=...)) or leave the run's integrator out", robot=name,
-                                 key="integrator", value=wanted)
+    if wanted == plant.integrator:
+        return
+    has = f"steps with {plant.integrator!r}" if plant.integrator else "steps itself, without a choice"
+    fix = (f"build the plant with integrator={wanted!r} (e.g. MujocoPlant(..., integrator=...))"
+           if wanted in plant.INTEGRATORS else f"{wanted!r} does not step a {plant.kind} plant at all "
+           f"({list(plant.INTEGRATORS) or 'it takes none'})")
+    raise ConfigurationError(f"robot '{name}': its {plant.kind} plant, given by hand, {has}, and integrator = "
+                             f"{wanted!r} does not rebuild it; {fix}, or leave the run's integrator out", robot=name,
+                             key="integrator", value=wanted)
 
 
 def make_plant(kind: str, robot: Robot, dt: float, **options: Any) -> Plant:
@@ -130,6 +133,7 @@ def team_plants(team: Team, plants: Mapping[str, Plant] | None, kind: str, dt: f
             another number of joints than its member's robot, or one plant given to two members.
     """
     given = dict(plants or {})
+    plant_class(kind)  # a known kind, also when every plant is given
     options = integrator_options(kind, integrator) if set(team.index) - set(given) else {}
     unknown = sorted(set(given) - set(team.index))
     if unknown:

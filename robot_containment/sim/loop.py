@@ -77,7 +77,7 @@ def simulate(
             controllers read at control instants (needs `control_period`).
         control_delay: Control periods between computing a torque and applying it (needs
             `control_period`).
-        plant: The kind of the members' plants not in `plants` (`PLANT_KINDS`): "pinocchio"
+        plant: The kind of the members' plants not in `plants` (`sim.kinds.PLANT_KINDS`): "pinocchio"
             (each controller's own model, Pinocchio's ABA) or "mujoco" (each robot simulated by
             MuJoCo from its URDF, `integrator` at dt, with its joint limits; needs `control_period`).
         plants: {member name: `Plant`}: the members' own plants (a perturbed model, friction, a
@@ -157,7 +157,7 @@ class Run:
 def _integrate(run: Run, plants: Sequence[Plant], integrator: str | Integrator | None) -> Result:
     """The loop of `simulate` with ODE plants (all of them: see `LOOPS`) integrated by `integrator`
     (None: RK4)."""
-    method = make_integrator(integrator or "rk4")
+    method = make_integrator(integrator)
     team, timing = run.team, run.timing
     steps, dt, ratio = timing.steps, timing.dt, timing.ratio
     engine = TeamEngine(team, cast(Sequence[OdePlant], plants), len(run.logged), dt, method,

@@ -81,9 +81,10 @@ def apply_key(data: dict[str, Any], key: str, value: Any, *, label: str | None =
 
     A key names the value the run uses: a path into a robot's table that the robot inherits from
     `[defaults]` (`follower.adaptation.gamma` with `adaptation` set in [defaults] only) starts from
-    a copy of the inherited table, so its other keys stay; a path through `true` where a table of
-    options is taken (`adaptation = true`, `limit_guard = true`: the defaults) starts from the
-    empty table.
+    a copy of the inherited table, so its other keys stay (`scenario_data` applies the `defaults.`
+    keys first, so that the copy has them); a path through `true` where a table of options is
+    taken (`adaptation = true`, `limit_guard = true`: the defaults) starts from the empty table,
+    as does one into a table that [defaults] sets to false.
 
     Args:
         data: Raw scenario TOML data (changed in place).
@@ -101,8 +102,7 @@ def apply_key(data: dict[str, Any], key: str, value: Any, *, label: str | None =
     for depth, part in enumerate(path):
         if depth == robot_depth and isinstance(node, dict) and part not in node and len(path) > depth + 1:
             inherited = data.get("defaults", {}).get(part) if isinstance(data.get("defaults"), dict) else None
-            if inherited is not None:
-                node[part] = copy.deepcopy(inherited)
+            node[part] = copy.deepcopy(inherited) if isinstance(inherited, dict) else {}  # false: a table of its own
         if isinstance(node, dict) and node.get(part) is True and len(path) > depth + 1:
             node[part] = {}
         last = depth == len(path) - 1
@@ -131,7 +131,8 @@ def apply_key(data: dict[str, Any], key: str, value: Any, *, label: str | None =
 
 
 def scenario_data(table: dict[str, Any], overrides: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
-    """The raw scenario data of one point: the scenario table, then the overrides, then the params.
+    """The raw scenario data of one point: the scenario table, then the overrides, then the params
+    (the `defaults.` keys of both before the others, each in that order).
 
     Args:
         table: The scenario's table (`Study.scenario_table`: `extends` resolved); not changed.
@@ -145,10 +146,12 @@ def scenario_data(table: dict[str, Any], overrides: dict[str, Any], params: dict
         StudyError: A key cannot be applied (see `apply_key`).
     """
     data = copy.deepcopy(table)
-    for key, value in overrides.items():
-        apply_key(data, key, value, label=f"overrides.{key}")
-    for key, value in params.items():
-        apply_key(data, key, value)
+    keys = [(key, value, f"overrides.{key}") for key, value in overrides.items()]
+    keys += [(key, value, key) for key, value in params.items()]
+    for first in (True, False):  # the defaults first: a robot's key may start from a table it inherits (`apply_key`)
+        for key, value, label in keys:
+            if (split_key(key)[0] == "defaults") == first:
+                apply_key(data, key, value, label=label)
     return data
 
 

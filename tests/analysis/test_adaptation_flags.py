@@ -20,7 +20,7 @@ from robot_containment.study.tasks import outcome_metrics
 Q0 = [0.0, -1.2, 1.5, -1.9, -1.57, 0.0]
 
 
-def _ur3(tmp_path, adaptation: str, plant: str = "{ mass_scale = 1.2, viscous_friction = 0.05 }") -> dict:
+def _ur3(tmp_path, adaptation: str, plant: str = "{ mass_scale = 1.2, viscous_friction = 0.05 }", extra: str = "") -> dict:
     path = tmp_path / "ur3.toml"
     path.write_text(f"""
 name = "ur3"
@@ -36,6 +36,7 @@ q0 = {Q0}
 adaptation = {adaptation}
 plant = {plant}
 reference = {{ type = "circle", center = "start", radius = 0.02, plane = "xy", rate = 1.5 }}
+{extra}
 """)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -102,8 +103,9 @@ def test_a_run_within_the_guarantee_is_not_flagged_and_unestimated_plant_frictio
 
 def test_the_largest_rise_is_above_the_running_minimum():
     """A storage that falls and rises again rose, though it stays below its start."""
-    assert largest_rise(np.array([1.0, 0.5, 0.8, 0.6])) == pytest.approx(0.3)
-    assert largest_rise(np.array([1.0, 0.5, 0.4])) == 0.0
+    rise, row = largest_rise(np.array([1.0, 0.5, 0.8, 0.6]))
+    assert rise == pytest.approx(0.3) and row == 2
+    assert largest_rise(np.array([1.0, 0.5, 0.4])) == (0.0, 0)
 
 
 def _entry(**values):
@@ -124,3 +126,46 @@ def test_a_rise_on_the_way_is_a_note_and_a_net_rise_or_a_fall_below_zero_a_flag(
     assert adaptation_flag("L", _entry(V_a_final=3.0, V_a_min=-1.0, caveat="friction")) is None  # no storage to judge
     assert "fallback pull at 11 of 1000" in adaptation_flag("L", _entry(pulls=11))
     assert adaptation_flag("L", _entry(pulls=10)) is None
+    assert "fallback pull" in adaptation_flag("L", _entry(pulls=11, caveat="friction"))  # a caveat spares V_a only
+    at_rest = _entry(V_a0=0.0, V_a_min=-1e-16, V_a_final=1e-14, V_a_max_rise=1e-14)  # rounding on an arm at rest
+    assert adaptation_flag("L", at_rest) is None and adaptation_note("L", at_rest) is None
+
+
+@pytest.mark.parametrize(("options", "plant", "advice"), [
+    ({"friction": "none"}, {"viscous_friction": 0.05, "coulomb_friction": 0.02}, 'friction="viscous+coulomb"'),
+    ({"friction": "coulomb"}, {"viscous_friction": 0.05}, 'friction="viscous+coulomb"'),
+    ({"friction": "none", "terms": "gravity", "rotor_inertia": False}, {"viscous_friction": 0.05},
+     'terms="full", friction="viscous"'),
+])
+def test_the_caveat_names_the_options_that_estimate_every_missing_term(options, plant, advice):
+    """Its advice keeps what the law estimates and adds what the plant has (a review found it
+    repeating friction= and dropping Coulomb)."""
+    from robot_containment.sim.adaptive import true_parameters
+    from robot_containment.sim.plant import PinocchioPlant
+
+    robot = Robot.load("ur3", "tool0", "xyz", load_geometry=False)
+    q0 = np.array(Q0)
+    controller = Controller(robot, q_reference=q0, adaptation=Adaptation(**options))
+    controller.compute(q0, np.zeros(6), robot.task_position(q0), np.zeros(3), np.zeros(3))
+    _, _, _, caveat = true_parameters(controller.adaptive, PinocchioPlant(robot.model, name="a", **plant))
+    assert caveat.endswith(f"(Adaptation({advice}) estimates them)") and caveat.count("friction=") == 1
+
+
+def test_the_gravity_of_the_urdfs_parameters_is_the_urdf_models():
+    """The oracle of the adaptive 'cannot hold' verdict: Y_G(q) theta over the bodies is G(q)."""
+    robot = Robot.load("ur3", "tool0", "xyz", load_geometry=False)
+    q0 = np.array(Q0)
+    controller = Controller(robot, q_reference=q0, adaptation=Adaptation())
+    controller.compute(q0, np.zeros(6), robot.task_position(q0), np.zeros(3), np.zeros(3))
+    law = controller.adaptive
+    for q in np.random.default_rng(3).uniform(-2, 2, (5, 6)):
+        np.testing.assert_allclose(law.gravity(q, law.nominal), robot.gravity(q), rtol=0, atol=1e-12)
+
+
+def test_an_adaptive_arm_whose_plant_cannot_hold_its_pose_is_told_so_by_the_plants_gravity(tmp_path):
+    """UR3's shoulder needs 30.9 N m at q0 by its URDF and 1.3 times that on a plant 30 % heavier:
+    with B = 34 N m there the plant cannot hold it, whatever the estimates say."""
+    run = _ur3(tmp_path, "true", plant="{ mass_scale = 1.3 }", extra="torque_limit = [20, 34, 20, 5, 5, 5]")
+    verdict = run["summary"]["robots"][0]["verdict"]
+    assert verdict["kind"] == "cannot_hold" and verdict["joint"] == "shoulder_lift_joint"
+    assert verdict["value"] > 34.0 and "(the plant's parameters)" in verdict["message"]  # the run's largest, as it sags

@@ -106,7 +106,7 @@ def test_v_a_never_increases_along_an_unsaturated_run_on_a_heavier_arm():
         storage = adaptive_storage(log)
         assert np.max(np.diff(storage)) < 0.0, (period, np.max(np.diff(storage)))
         assert storage[-1] < 0.85 * storage[0]
-        assert largest_rise(storage) == 0.0
+        assert largest_rise(storage)[0] == 0.0
 
 
 def test_the_results_hold_the_estimates_and_v_a():

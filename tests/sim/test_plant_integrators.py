@@ -1,4 +1,4 @@
-"""A run's `integrator` names how its plants are stepped (`sim.plant.integrator_options`): the
+"""A run's `integrator` names how its plants are stepped (`sim.kinds.integrator_options`): the
 package's integrators a Pinocchio plant, MuJoCo's own a MuJoCo plant that the run builds, from
 `simulate`, a scenario (with or without a `plant` table) and the command line alike; a name that
 does not step the kind is refused where it is given. Before, a MuJoCo run took MuJoCo's RK4
@@ -158,3 +158,13 @@ def test_a_plant_flag_over_a_scenarios_integrator_says_to_give_the_integrator_fl
     assert cli.main(["run", _scenario(tmp_path, "implicitfast"), "--plant", "pinocchio", "--out", str(tmp_path / "r")]) == 2
     assert capsys.readouterr().err.strip().endswith(
         "on the command line: --plant pinocchio (the scenario's integrator 'implicitfast': give --integrator with it)")
+
+
+def test_with_every_plant_given_the_kind_and_the_integrators_name_are_still_checked():
+    team = _team()
+    given = {"L": MujocoPlant.for_robot(team.members[0].robot, 1e-3)}
+    with pytest.raises(ConfigurationError, match=r"plant = 'mujocoo' is unknown"):
+        simulate(team, 0.01, 1e-3, control_period=1e-3, plant="mujocoo", plants=given)
+    with pytest.raises(ConfigurationError, match=r"'heun' does not step a mujoco plant at all \(\['rk4', 'euler', "
+                                                 r"'implicit', 'implicitfast'\]\)"):
+        simulate(team, 0.01, 1e-3, "heun", control_period=1e-3, plants=given)

@@ -12,7 +12,7 @@ from robot_containment.errors import StudyError
 from robot_containment.study import points as points_module
 from robot_containment.study.distributions import Normal, Uniform
 from robot_containment.study.keys import split_key
-from robot_containment.study.points import apply_key, point_key, point_seed
+from robot_containment.study.points import apply_key, point_key, point_seed, scenario_data
 from robot_containment.study.runner import prepare
 from robot_containment.study.spec import load_study
 
@@ -70,6 +70,20 @@ def test_a_key_into_a_table_a_robot_inherits_from_defaults_keeps_the_tables_othe
     truth = {"defaults": {"adaptation": True}}
     apply_key(truth, "defaults.adaptation.gamma", 2.0)
     assert truth == {"defaults": {"adaptation": {"gamma": 2.0}}}
+    off = {"defaults": {"adaptation": False}, "follower": {"name": "F"}}
+    apply_key(off, "follower.adaptation.gamma", 2.0)  # false in [defaults]: the follower's own table
+    assert off["follower"]["adaptation"] == {"gamma": 2.0}
+
+
+def test_defaults_keys_reach_the_tables_robots_inherit_whatever_the_order_they_are_given_in() -> None:
+    """A robot's key copies the table it inherits; a defaults key given after it (in the overrides or
+    a later grid axis) must be in that copy too (a review found it lost)."""
+    table = {"defaults": {"adaptation": {"friction": "viscous+coulomb"}}, "follower": {"name": "F"}}
+    data = scenario_data(table, {"follower.adaptation.bandwidth": 2.0}, {"defaults.adaptation.gamma": 0.5})
+    assert data["follower"]["adaptation"] == {"friction": "viscous+coulomb", "gamma": 0.5, "bandwidth": 2.0}
+    assert table == {"defaults": {"adaptation": {"friction": "viscous+coulomb"}}, "follower": {"name": "F"}}
+    same = scenario_data(table, {"follower.adaptation.gamma": 2.0}, {"follower.adaptation.gamma": 3.0})
+    assert same["follower"]["adaptation"]["gamma"] == 3.0  # a point's value over the overrides
 
 
 @pytest.mark.slow

@@ -201,13 +201,16 @@ class AdaptiveLaw:
     @staticmethod
     def _check_sampled(robot: Robot, ratio: float, gamma: float) -> None:
         """A `DiscreteTimeWarning` when T omega_a^2 / omega (`ratio`) is beyond 1, the sampled loop's
-        limit without delay (module docstring): the estimates then oscillate and leave their set."""
+        limit without delay (module docstring): the estimates then oscillate and leave their set
+        under sample-and-hold control at the controller's period (a simulation under continuous
+        control integrates them instead, so the limit is the one of its step)."""
         if ratio > 1.0 + 1e-9:  # gamma = 4 at the default cap is the limit itself
             warnings.warn(DiscreteTimeWarning(
                 f"robot '{robot.name}': Adaptation(gamma={gamma:g}) puts the sampled loop of phi and the estimates at "
                 f"T omega_a^2 / omega = {ratio:.3g}, beyond the 1 it is stable below without delay (1 / (1 + d) with d "
                 f"periods of delay; the default is {SAMPLED_LIMIT:g} at most): the estimates will oscillate and leave "
-                f"their set. Use gamma <= {gamma / ratio:.3g}, or a shorter control period", robot=robot.name,
+                f"their set under sample-and-hold control at {robot.name}'s control period. Use gamma <= "
+                f"{gamma / ratio:.3g}, or a shorter control period", robot=robot.name,
                 value=ratio), stacklevel=4)
 
     # ------------------------------------------------------------------ state
