@@ -99,7 +99,8 @@ class Regressor:
         """Y(q, v, w, a) (n x width): Y theta = M(q) a + C(q, v) w + G(q) [N m]."""
         model, data = self.model, self.data
         first = 2.0 * pin.computeJointTorqueRegressor(model, data, q, _HALF_SQRT2 * (v + 0.25 * w), a)
-        return first - pin.computeJointTorqueRegressor(model, data, q, v - 0.25 * w, a)
+        first -= pin.computeJointTorqueRegressor(model, data, q, v - 0.25 * w, a)
+        return first
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Y_G(q) (n x width): Y_G theta = G(q) [N m]."""

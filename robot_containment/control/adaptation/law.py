@@ -153,6 +153,10 @@ class AdaptiveLaw:
             default = {"viscous": 0.1 * B, "coulomb": 0.1 * B, "rotor_inertia": 10.0 * inertia}[kind]
             upper.append(np.full(n, bound) if bound is not None else default)
         self.space = ParameterSet(bodies, np.concatenate(upper) if upper else np.zeros(0))
+        self._kind_slice = {kind: slice(self.space.body_size + n * k, self.space.body_size + n * (k + 1))
+                            for k, kind in enumerate(self.kinds)}
+        self._every_body = bool(np.array_equal(self._columns, np.arange(self.regressor.width)))  # no gather needed
+        self._blocks = [(j, slice(BODY_PARAMETERS * k, BODY_PARAMETERS * (k + 1))) for k, j in enumerate(self.joints)]
         self.nominal = self.theta_of(model, np.zeros(n), np.zeros(n))
         self.gain0 = self._sized_gain(config, robot, sigma, M, q_reference)
         noise = config.energy_noise or default_energy_noise(model)
@@ -269,8 +273,9 @@ class AdaptiveLaw:
         law's buffer (`bind`). Every mass must be > 0 (in Theta they are)."""
         theta = self.theta if theta is None else theta
         model = self.robot.model
-        for k, j in enumerate(self.joints):
-            model.inertias[j] = pin.Inertia.FromDynamicParameters(theta[BODY_PARAMETERS * k: BODY_PARAMETERS * (k + 1)])
+        inertias, build = model.inertias, pin.Inertia.FromDynamicParameters
+        for j, block in self._blocks:
+            inertias[j] = build(theta[block])
         if "rotor_inertia" in self.kinds:
             start = self.space.body_size + self.n * self.kinds.index("rotor_inertia")
             model.armature[:] = theta[start : start + self.n]
@@ -296,8 +301,8 @@ class AdaptiveLaw:
         c tanh(w / v_c) + Ia zetadot, with the friction at w = `friction_at` (default zeta, where
         the compiled law feeds it forward; qd: the tracking term's Y_u)."""
         bodies = self._body_regressor(q, qd, zeta, zetadot)[:, self._columns]
-        columns = self._joint_columns(zeta if friction_at is None else friction_at, zetadot)
-        return np.hstack([bodies, *(np.diag(columns[kind]) for kind in self.kinds)])
+        w = zeta if friction_at is None else friction_at
+        return np.hstack([bodies, *(np.diag(self._joint_column(kind, w, zetadot)) for kind in self.kinds)])
 
     def _body_regressor(self, q: np.ndarray, qd: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
         """The bodies' columns of every body (n x 10 K, `model.regressor`): the terms' regressor."""
@@ -305,10 +310,12 @@ class AdaptiveLaw:
             return self.regressor.gravity(q)
         return self.regressor.torque(q, qd, zeta, zetadot)
 
-    def _joint_columns(self, w: np.ndarray, zetadot: np.ndarray) -> dict[str, np.ndarray]:
-        """The diagonals of the joint-term columns with the friction at the velocity w: w (viscous),
+    def _joint_column(self, kind: str, w: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
+        """The diagonal of a joint term's columns with the friction at the velocity w: w (viscous),
         tanh(w / v_c) (Coulomb), zetadot (rotor)."""
-        return {"viscous": w, "coulomb": np.tanh(w / self.config.coulomb_velocity), "rotor_inertia": zetadot}
+        if kind == "coulomb":
+            return np.tanh(w / self.config.coulomb_velocity)
+        return w if kind == "viscous" else zetadot
 
     def gravity(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """G(q; theta) [N m]: the gravity torque of the arm whose parameters are `theta` (laid out as
@@ -331,28 +338,35 @@ class AdaptiveLaw:
             largest = np.maximum(largest, bound)
         return largest
 
+    def _bodies(self, row: np.ndarray) -> np.ndarray:
+        """The adapted bodies' entries of a row over every body's ten parameters."""
+        return row if self._every_body else row[..., self._columns]
+
     def energy_row(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """E (p,): E theta = the arm's kinetic plus potential energy [J] (rotor inertia 1/2 Ia qd^2)."""
-        parts = [self.regressor.energy(q, qd)[self._columns]]
-        for kind in self.kinds:
-            parts.append(0.5 * qd * qd if kind == "rotor_inertia" else np.zeros(self.n))
-        return np.concatenate(parts)
+        row = np.zeros(self.space.size)
+        row[: self.space.body_size] = self._bodies(self.regressor.energy(q, qd))
+        if "rotor_inertia" in self._kind_slice:
+            row[self._kind_slice["rotor_inertia"]] = 0.5 * qd * qd
+        return row
 
     def friction_power(self, qd: np.ndarray) -> np.ndarray:
         """(p,): the row whose product with theta is the power the estimated friction dissipates [W]."""
-        parts = [np.zeros(self.space.body_size)]
-        for kind in self.kinds:
-            parts.append({"viscous": qd * qd, "coulomb": qd * np.tanh(qd / self.config.coulomb_velocity),
-                          "rotor_inertia": np.zeros(self.n)}[kind])
-        return np.concatenate(parts)
+        row = np.zeros(self.space.size)
+        if "viscous" in self._kind_slice:
+            row[self._kind_slice["viscous"]] = qd * qd
+        if "coulomb" in self._kind_slice:
+            row[self._kind_slice["coulomb"]] = qd * np.tanh(qd / self.config.coulomb_velocity)
+        return row
 
     # ------------------------------------------------------------------ the update
     def rate(self, q: np.ndarray, qd: np.ndarray, phi: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray) -> np.ndarray:
         """The tracking term's theta_hat_dot = -P Y_u^T phi [parameter units / s], Y_u = Y with the
         friction columns at qd (module docstring)."""
-        columns = self._joint_columns(qd, zetadot)
-        gradient = np.concatenate([(phi @ self._body_regressor(q, qd, zeta, zetadot))[self._columns],
-                                   *(columns[kind] * phi for kind in self.kinds)])  # Y^T phi, Y not formed
+        gradient = np.empty(self.space.size)  # Y_u^T phi, Y_u not formed
+        gradient[: self.space.body_size] = self._bodies(phi @ self._body_regressor(q, qd, zeta, zetadot))
+        for kind, block in self._kind_slice.items():
+            gradient[block] = self._joint_column(kind, qd, zetadot) * phi
         return -(self.gain @ gradient)
 
     def update(self, q: np.ndarray, qd: np.ndarray, phi: np.ndarray, zeta: np.ndarray, zetadot: np.ndarray,
