@@ -7,11 +7,12 @@ The robots are connected, the team is built on their measured start states and d
 libfranka for the scenario's duration of robot time (`realtime.franka.team_run`); the results
 folder then holds what they measured, through the same writer as a simulated run:
 trajectory.npz, summary.json (with the loop's timing under "franka"), figures/, manifest.json,
-and libfranka's log franka-log.npz. Ctrl-C or a lost connection ends the motions cleanly and the
-run so far is written whole (exit 130, or 2 with the one-line reason); nothing is written when
-no cycle ran. The flags of a simulation (--dt, --integrator, --plant, --control-period,
---log-every, --strict, --viz, --html) are refused: the robot's cycle, the scenario's period and the
-robots themselves take their place.
+and libfranka's log franka-log.npz. Ctrl-C, a lost connection or a late cycle (the loop fell
+behind the robots) ends the motions cleanly and the run so far is written whole, with a
+"stopped" flag (exit 130, or 2 with the one-line reason); nothing is written when no cycle ran.
+The flags of a simulation (--dt, --integrator, --plant, --control-period, --log-every, --strict,
+--viz, --html) are refused: the robot's cycle, the scenario's period and the robots themselves
+take their place.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .. import validate
-from ..errors import OutputError, RobotContainmentError
+from ..errors import OutputError, RobotContainmentError, RobotInterfaceError
 from ..realtime.franka.command import PERIOD
 from ..realtime.franka.log import FrankaLog
 from ..results import ResultsFolder, Writer
@@ -82,7 +83,8 @@ def run(args: argparse.Namespace, scenario: Scenario, folder: ResultsFolder, dur
     for line in folder.recovered:
         print(f"note: {line}", file=sys.stderr)
     names = ", ".join(f"{r.name} at {r.address}" for r in scenario.robots)
-    print(f"{scenario.name}: {len(scenario.robots)} Frankas ({names}), {duration:g} s of robot time, control every "
+    count = len(scenario.robots)
+    print(f"{scenario.name}: {count} Franka{'s' * (count != 1)} ({names}), {duration:g} s of robot time, control every "
           f"{scenario.control_period:g} s; Ctrl-C ends the motions")
     done = run_scenario(scenario, duration=duration)
     outcome = done.outcome
@@ -119,6 +121,13 @@ def run(args: argparse.Namespace, scenario: Scenario, folder: ResultsFolder, dur
         print(f"\ninterrupted: the {len(outcome.result.t)} cycles run are written whole in {written.path}",
               file=sys.stderr)
         return interrupted_code()
+    if log.stop_reason == "late":
+        raise RobotInterfaceError(
+            f"the loop fell behind the robots at t = {float(outcome.result.t[-1]):.3f} s: a robot state came more than "
+            f"late_after = {log.late_after * PERIOD:g} s of robot time after the one before, so the motions were "
+            f"ended; the {len(outcome.result.t)} cycles before are written whole in {written.path}. Give each cycle "
+            "less work (fewer robots per process, the gradient law: Adaptation(identification=False)), a longer "
+            "control_period, or a larger late_after in the scenario", key="late_after", value=log.late_after * PERIOD)
     return EXIT_OK
 
 

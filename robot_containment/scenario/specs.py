@@ -20,7 +20,7 @@ from ..control.adaptation.config import FRICTION, TERMS
 from ..control.nonlinearity import Atan, atan_scale
 from ..control.policies import JointLimitGuard, SingularityPolicy
 from ..realtime.franka.library import REALTIME, ipv4
-from ..realtime.franka.loop import LATE_AFTER
+from ..realtime.franka.loop import LATE_AFTER, check_late_after
 from ..realtime.franka.model import FLANGE
 from ..sim.kinds import PLANT_KINDS, all_integrator_names
 from ..team.graph import robot_name
@@ -393,7 +393,8 @@ class ScenarioSpec:
     plant: str = documented("the simulated plants, or \"franka\": every robot a Franka at its address, over libfranka",
                             choice((*PLANT_KINDS, FRANKA)), default="pinocchio")
     late_after: float = documented("robot time between two states after which a run on Frankas ends (this process "
-                                   "was too slow); plant = \"franka\" only", number(positive=True), default=LATE_AFTER,
+                                   "was too slow); plant = \"franka\" only", rule("number > 0.001", check_late_after),
+                                   default=LATE_AFTER,
                                    units="s")
     viewer: ViewerSpec = documented("the viewer's options", checked_by("table"), default=ViewerSpec(),
                                     default_doc="the viewer's defaults")

@@ -26,7 +26,15 @@ INSTALL = "pip install 'robot_containment[franka]'"
 Realtime = Literal["ignore", "enforce"]
 REALTIME: tuple[Realtime, ...] = ("ignore", "enforce")
 """libfranka's realtime options: run without realtime scheduling (simulators), or require it (a real robot)."""
-SIMULATED_HINT = "robot-containment franka-sim --robots 1"
+
+
+def simulated_hint(address: str) -> str:
+    """How to serve `address` with a simulated FR3 on this machine, or "" where none can (not loopback)."""
+    try:
+        loopback = ipaddress.ip_address(address).is_loopback
+    except ValueError:
+        loopback = False
+    return f", or start a simulated one there: robot-containment franka-sim --addresses {address}" if loopback else ""
 
 
 def import_module(name: str, purpose: str) -> ModuleType:
@@ -71,11 +79,15 @@ def ipv4(value: Any, key: str = "address") -> str:
         ConfigurationError: Not a string holding an IPv4 address (keyed `key`).
     """
     try:
-        return str(ipaddress.IPv4Address(validate.string(value, key).strip()))
+        address = ipaddress.IPv4Address(validate.string(value, key).strip())
     except (ipaddress.AddressValueError, ValueError):
         raise validate.invalid(key, f"{validate.show(value)} is not an IPv4 address; give the robot's address, e.g. "
                                     "\"172.16.0.2\", or \"127.0.0.2\" for a simulated robot (robot-containment "
                                     "franka-sim)", value) from None
+    if address.is_unspecified or address.is_multicast or address == ipaddress.IPv4Address("255.255.255.255"):
+        raise validate.invalid(key, f"{address} names no one robot (it is a wildcard, multicast or broadcast address); "
+                                    "give the robot's own address, e.g. \"172.16.0.2\"", value)
+    return str(address)
 
 
 def interface_error(address: str, exc: BaseException, during: str) -> RobotInterfaceError:
@@ -94,15 +106,15 @@ def interface_error(address: str, exc: BaseException, during: str) -> RobotInter
     where = f"robot at {address}"
     if "refused" in text:
         fix = (f"nothing accepts libfranka's connection there ({text}); check the address, enable FCI in Desk on a real "
-               f"robot, or start a simulated one: {SIMULATED_HINT}")
+               f"robot{simulated_hint(address)}")
     elif "Host not found" in text or "resolve" in text:
         fix = "the address does not resolve; give the robot's IP address, e.g. 172.16.0.2 (127.0.0.2 for a simulated one)"
     elif "ncompatible" in text:
         fix = (f"the robot's system speaks another libfranka version ({text}); install the pylibfranka release that "
                "matches the robot's system version")
     elif kind == "RealtimeException":
-        fix = (f"{text}; run on a realtime (PREEMPT_RT) kernel, or pass realtime='ignore' to run without realtime "
-               "scheduling (the cycle is then not guaranteed)")
+        fix = (f"{text}; run on a realtime (PREEMPT_RT) kernel, or set realtime = \"ignore\" (FrankaArm(..., "
+               "realtime=\"ignore\") from Python) to run without realtime scheduling (the cycle is then not guaranteed)")
     elif kind == "NetworkException":
         fix = (f"the connection was lost {during} ({text}); check the cable and the robot, or that the simulated "
                "robot's server is still running")

@@ -66,6 +66,20 @@ COMMAND_DELAY = 1
 next reports it as tau_J_d; measured on franky-sim)."""
 
 
+def check_late_after(value: Any, key: str = "late_after") -> float:
+    """`late_after` [s] of robot time: longer than the robots' cycle (a state comes every PERIOD,
+    so a shorter bound would call every cycle late).
+
+    Raises:
+        ConfigurationError: Not a number, or not above PERIOD (keyed `key`).
+    """
+    late = validate.positive(value, key, hint="[s] of robot time, e.g. 0.02")
+    if late <= PERIOD * (1 + 1e-9):
+        raise validate.invalid(key, f"{late:g} s is not longer than the robots' {PERIOD:g} s cycle, so every cycle "
+                                    f"would be late; give e.g. {LATE_AFTER:g} ({round(LATE_AFTER / PERIOD)} cycles)", value)
+    return late
+
+
 class FrankaLoop:
     """Runs a target over Franka arms on the robots' clock (module docstring).
 
@@ -103,7 +117,7 @@ class FrankaLoop:
             raise ConfigurationError(f"the target's controllers() gives {len(self._controllers)} entries for "
                                      f"{len(dofs)} robots; return one per robot (None where it has no Controller)",
                                      key="target", value=len(self._controllers))
-        self.late_after = validate.positive(late_after, "late_after", hint="[s] of robot time, e.g. 0.02")
+        self.late_after = check_late_after(late_after)
         self.log_path = check_log_path(log_path) if log_path is not None else None
         self.warm_up = bool(warm_up)
         self._stop_requested = False

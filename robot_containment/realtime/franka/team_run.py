@@ -173,5 +173,10 @@ def run_scenario(scenario: Scenario, *, duration: float | None = None, late_afte
         summary, per_follower = summarize_with_containment(result, team, scenario.name, result.wall_time_s)
     summary["franka"] = {**log.summary(), "addresses": dict(zip([m.name for m in team.members], log.addresses)),
                          "error": log.error}
+    asked = scenario.duration if duration is None else duration
+    if log.stop_reason != "completed":  # the results are whole, the run is not: say so with the numbers
+        summary["flags"].append({"kind": "stopped", "robot": None, "message": (
+            f"the run ended at t = {float(result.t[-1]):.3f} s of the {asked:g} s asked ({log.stop_reason}"
+            f"{f': {log.error}' if log.error else ''})")})
     outcome = RunOutcome(result, summary, team, list(caught), result.wall_time_s, per_follower)
     return FrankaRun(outcome, log, error)

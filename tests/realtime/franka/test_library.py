@@ -59,7 +59,7 @@ class RealtimeException(RuntimeError):
     (NetworkException("libfranka: Incompatible library version (server version: 9, library version: 10)"),
      "while connecting", "speaks another libfranka version"),
     (RealtimeException("libfranka: Running kernel does not have realtime capabilities."), "while connecting",
-     "pass realtime='ignore'"),
+     'set realtime = "ignore" (FrankaArm(..., realtime="ignore") from Python)'),
     (NetworkException("libfranka: UDP receive: Timeout"), "at t = 1.234 s",
      "the connection was lost at t = 1.234 s (UDP receive: Timeout)"),
     (ControlException("libfranka: Motion aborted by reflex! [\"joint_velocity_violation\"]"), "at t = 2.000 s",

@@ -81,6 +81,10 @@ def test_the_shipped_scenario_loads_with_the_robots_cycle_and_its_addresses():
     ((), "control_period", 0.0015, "control_period: 0.0015 s must be a whole number of the robots' 1 ms cycles"),
     ((), "duration", 2.0005, "duration: 2.0005 s is not a whole number of the robots' 1 ms cycles"),
     ((), "late_after", 0.0, "late_after: "),
+    ((), "late_after", 0.0005, "late_after: 0.0005 s is not longer than the robots' 0.001 s cycle, so every cycle would "
+                               "be late; give e.g. 0.02"),
+    (("leaders", 0), "address", "0.0.0.0", "leaders[0].address: 0.0.0.0 names no one robot (it is a wildcard, "
+                                           "multicast or broadcast address)"),
     ((), "plant", "franky", "plant: 'franky' is unknown; use one of ['pinocchio', 'mujoco', 'franka']"),
 ])
 def test_a_bad_key_on_frankas_is_refused_at_its_key_with_the_fix(where, key, value, expected):

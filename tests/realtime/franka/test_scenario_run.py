@@ -142,6 +142,26 @@ def test_ctrl_c_ends_the_motion_and_the_run_so_far_is_written(tmp_path, capsys, 
         np.testing.assert_array_equal(trajectory["t"], log.t)
 
 
+def test_a_loop_that_falls_behind_the_robot_exits_2_naming_late_after_and_flags_the_run(tmp_path, capsys, monkeypatch,
+                                                                                          simulated_arm):
+    """From a stranger's trial: a run the loop ended as late exited 0 with no flag, like a run that
+    completed. It now ends as the other stops do (exit 2, one line, the cycles before written
+    whole) and the summary flags how far it got."""
+    import time
+
+    scenario, out = tmp_path / "one.toml", tmp_path / "out"
+    scenario.write_text(ONE_ARM.format(address=simulated_arm.addresses[0]).replace("late_after = 0.5", "late_after = 0.05"))
+    stop_at(monkeypatch, 200, lambda: time.sleep(0.3))  # this process stalls: the robot's states go on
+    assert cli.main(["run", str(scenario), "--out", str(out), "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: the loop fell behind the robots at t = ")
+    assert "late_after = 0.05 s" in err[0] and f"the 201 cycles before are written whole in {out}" in err[0]
+    log = FrankaLog.load(out / "franka-log.npz")
+    assert log.stop_reason == "late" and log.late[-1] and log.cycles == 202  # the late state is logged, without a command
+    (flag,) = [f for f in json.loads((out / "summary.json").read_text())["flags"] if f["kind"] == "stopped"]
+    assert flag["message"].startswith("the run ended at t = ") and "of the 3 s asked (late)" in flag["message"]
+
+
 def test_no_robot_at_the_address_is_one_line_naming_it(tmp_path, capsys):
     scenario, out = tmp_path / "one.toml", tmp_path / "out"
     scenario.write_text(ONE_ARM.format(address="127.255.255.254"))
@@ -149,7 +169,7 @@ def test_no_robot_at_the_address_is_one_line_naming_it(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     assert err[0].startswith("error: robot at 127.255.255.254: nothing accepts libfranka's connection there")
-    assert err[0].endswith("or start a simulated one: robot-containment franka-sim --robots 1")
+    assert err[0].endswith("or start a simulated one there: robot-containment franka-sim --addresses 127.255.255.254")
     assert not out.exists()  # nothing was written
 
 
