@@ -143,8 +143,9 @@ def franka_lines(summary: dict[str, Any], containment: dict[str, dict[str, Any]]
     `LEADER_ERROR_FROM`, and each follower's hull distance at the start and at the end."""
     loop = summary["franka"]
     lines = [f"  robots: {loop['cycles']} cycles over {loop['robot_time_s']:.3f} s of robot time, "
-             f"{loop['cycles_per_wall_second']:.0f} per wall second, {loop['skipped_states']} robot states without a "
-             f"command, stop: {loop['stop_reason']}"]
+             f"{loop['cycles_per_wall_second']:.0f} per wall second, robot states without a command "
+             f"{', '.join(f'{n} {name}' for name, n in loop['skipped_states_per_robot'].items())}, stop: "
+             f"{loop['stop_reason']}"]
     after = result.t >= min(LEADER_ERROR_FROM, float(result.t[-1]))
     for log in result.leaders:
         rms = float(np.sqrt(np.mean(np.sum(log.e[after] ** 2, axis=1))))

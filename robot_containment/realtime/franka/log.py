@@ -74,8 +74,8 @@ class FrankaLog(LoopLog):
 
     def summary(self) -> dict[str, float | int | str]:
         """The run on the robot's clock and the wall clock: commands per robot second, robot periods
-        without a command of ours, the largest rate of the command the robot applied and the timing
-        of this process."""
+        without a command of ours (per cycle the most any arm missed, summed; per robot:
+        `skipped_per_robot`), the largest rate of the command the robot applied and the timing of this process."""
         span = float(self.t[-1] - self.t[0]) if self.cycles > 1 else 0.0
         wall = float(self.wake[-1] - self.wake[0]) if self.cycles > 1 else 0.0
         rates = [float(r.max()) if r.size else 0.0 for r in self.command_rate()]
@@ -96,6 +96,12 @@ class FrankaLog(LoopLog):
             "ramp_cycles": self.ramp_cycles,
             "stop_reason": self.stop_reason,
         }
+
+    def skipped_per_robot(self) -> list[int]:
+        """Per arm, the robot states that came without a command of ours in between (the gaps of
+        its own robot time beyond one period). `skipped` counts, per cycle, the most any arm missed."""
+        return [int(np.sum(np.maximum(np.rint(np.diff(t) / (1.0 / self.rate_hz)) - 1, 0))) if t.size > 1 else 0
+                for t in self.robot_time]
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | os.PathLike[str]) -> Path:

@@ -171,8 +171,9 @@ def run_scenario(scenario: Scenario, *, duration: float | None = None, late_afte
             return FrankaRun(None, log, error)
         result = recording.result(log)
         summary, per_follower = summarize_with_containment(result, team, scenario.name, result.wall_time_s)
-    summary["franka"] = {**log.summary(), "addresses": dict(zip([m.name for m in team.members], log.addresses)),
-                         "error": log.error}
+    names = [m.name for m in team.members]
+    summary["franka"] = {**log.summary(), "skipped_states_per_robot": dict(zip(names, log.skipped_per_robot())),
+                         "addresses": dict(zip(names, log.addresses)), "error": log.error}
     asked = scenario.duration if duration is None else duration
     if log.stop_reason != "completed":  # the results are whole, the run is not: say so with the numbers
         summary["flags"].append({"kind": "stopped", "robot": None, "message": (

@@ -93,6 +93,10 @@ def test_the_shipped_team_runs_on_simulated_fr3s_and_writes_what_they_measured(t
     assert distance[-1] < 0.5 * distance[0]
     assert f"follower F: {distance[0] * 1e3:.2f} mm from the leaders' hull at the start, " in printed
     assert summary["franka"]["cycles"] == log.cycles and summary["franka"]["stop_reason"] == "completed"
+    per_robot = summary["franka"]["skipped_states_per_robot"]  # each arm's own gaps; the total is per cycle, the most
+    assert list(per_robot) == ["L1", "L2", "F"]  # any arm missed, so it lies between the largest and the sum
+    assert max(per_robot.values()) <= summary["franka"]["skipped_states"] <= sum(per_robot.values())
+    assert re.search(r"robot states without a command " + ", ".join(fr"{n} {name}" for name, n in per_robot.items()), printed)
 
 
 def stop_at(monkeypatch, row, action):
