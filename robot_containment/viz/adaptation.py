@@ -60,7 +60,7 @@ def adaptation_figure(result: Result, title: str) -> Figure | None:
         mass_ax.set_title(f"{title}: {log.name}")
         mass_ax.set_ylabel(f"estimated mass / {against}")
         mass_ax.legend(fontsize=7)
-        joint_ax.set_ylabel("joint terms (dotted: plant)")
+        joint_ax.set_ylabel("joint terms (dotted: plant)" if adaptation.true is not None else "joint terms")
         if joint_ax.lines:
             joint_ax.legend(fontsize=6, ncol=2)
         else:

@@ -399,10 +399,9 @@ def figures(result: Result, title: str, hull_distances: Mapping[str, np.ndarray]
     out: dict[str, Figure] = {}
     if spatial:
         out["task_space.png"] = task_space_3d_figure(result, f"{title}: task-space paths (projections and 3-D)")
-        if _leaders(result):
+        if _leaders(result) and _followers(result):  # the hull is what followers are driven into
             out["hull_snapshots.png"] = hull_snapshot_figure(result, title)
-            if _followers(result):
-                out["hull_distance.png"] = hull_distance_figure(result, title, hull_distances)
+            out["hull_distance.png"] = hull_distance_figure(result, title, hull_distances)
     else:
         out["task_space.png"] = task_space_figure(result, f"{title}: task-space paths and the leaders' hull")
     out["errors.png"] = error_figure(result, f"{title}: tracking and containment errors")

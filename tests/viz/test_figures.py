@@ -160,3 +160,9 @@ def test_write_figures_per_task_dimension(rng, tmp_path, dim, names):
     assert sorted(p.name for p in paths) == names == sorted(p.name for p in (tmp_path / "figures").iterdir())
     for path in paths:
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_run_of_leaders_alone_has_no_hull_figures(rng, tmp_path):
+    """No follower, so no hull to be driven into (a stranger's leader-only run had an empty snapshot)."""
+    paths = write_figures(synthetic_result(rng, dim=3, leaders=2, followers=0), tmp_path / "figures", "run")
+    assert not {"hull_snapshots.png", "hull_distance.png"} & {p.name for p in paths}
