@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from ... import validate
 from ...control.shaping import TorqueRateLimiter
-from ...errors import StateError
+from ...errors import ConfigurationError, StateError
 from ...model.robot import Robot
 
 PERIOD = 1e-3
@@ -54,7 +54,8 @@ class TorqueCommand:
         max_rate: r [N m/s] per joint (the robot's 1000 N m/s by default).
 
     Raises:
-        ConfigurationError: A non-positive bound or rate, or a size that does not fit the robot.
+        ConfigurationError: A non-positive bound or rate, a size that does not fit the robot, or a
+            B above a joint's effort limit.
     """
 
     def __init__(self, robot: Robot, *, torque_limit: ArrayLike | None = None, command_limit: ArrayLike | None = None,
@@ -65,6 +66,14 @@ class TorqueCommand:
                                          dof=robot.dof)
         self._bound = effort.copy() if torque_limit is None else validate.scalar_or_vector(
             torque_limit, "torque_limit", robot.dof, positive=True)
+        above = np.flatnonzero(self._bound > effort * (1 + 1e-12))
+        if above.size:
+            j = int(above[0])
+            raise ConfigurationError(
+                f"robot '{robot.name}': torque_limit {self._bound[j]:g} N m on joint '{robot.joint_names[j]}' is above "
+                f"its effort limit {effort[j]:g} N m, the most the robot's joint applies, so |tau| <= B would not be "
+                "what the arm gets; give at most the effort limits (the default)", robot=robot.name,
+                joint=robot.joint_names[j], key="torque_limit", value=float(self._bound[j]))
         self.gravity = np.zeros(robot.dof)  # G(q) of the last command [N m]
         self.total = np.zeros(robot.dof)  # u, S_B of the last torque asked for [N m]
         self.sent = np.zeros(robot.dof)  # w, the last command [N m]

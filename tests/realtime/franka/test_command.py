@@ -112,6 +112,21 @@ def test_bounds_and_rates_are_checked(panda):
         TorqueCommand(panda, command_limit=0.0)
 
 
+def test_a_bound_above_a_joints_effort_limit_is_refused_naming_the_joint(panda):
+    """From a stranger's trial: torque_limit = 200 on an FR3 (87 / 12 N m) passed `check` as fine,
+    while the robot never applies more than its effort limits."""
+    effort = panda.effort_limits
+    TorqueCommand(panda, torque_limit=effort)  # the limits themselves are allowed
+    with pytest.raises(ConfigurationError, match=rf"torque_limit 200 N m on joint '{panda.joint_names[0]}' is above its "
+                                                 rf"effort limit {effort[0]:g} N m") as error:
+        TorqueCommand(panda, torque_limit=200.0)
+    assert error.value.joint == panda.joint_names[0] and error.value.key == "torque_limit"
+    bound = effort.copy()
+    bound[-1] *= 1.01
+    with pytest.raises(ConfigurationError, match=panda.joint_names[-1]):
+        TorqueCommand(panda, torque_limit=bound)
+
+
 def test_the_step_is_taken_from_the_command_the_robot_applied(panda, rng):
     """As libfranka's limitRate: w = a + clip(w* - a, -rT, rT) with a the robot's last applied command
     (tau_J_d), not the last one sent, so a late or overtaken command does not let the robot's torque jump."""
