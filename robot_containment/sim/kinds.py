@@ -78,13 +78,18 @@ def integrator_options(kind: str, integrator: str | Integrator | None) -> dict[s
     stepped = issubclass(plant_class(kind), SteppedPlant)
     if integrator is None or (isinstance(integrator, Integrator) and not stepped):
         return {}
-    name = integrator.name if isinstance(integrator, Integrator) else integrator
+    name = _name(integrator)
     if name not in names:
         others = [k for k in PLANT_KINDS if k != kind and name in integrator_names(k)]
         hint = f" ({name!r} steps a {others[0]} plant: plant = {others[0]!r})" if others else ""
         raise ConfigurationError(f"integrator = {name!r} does not step a {kind} plant; use one of {list(names)}{hint}",
                                  key="integrator", value=name)
     return {"integrator": name} if stepped else {}
+
+
+def _name(integrator: str | Integrator) -> str:
+    """An integrator's name (an `Integrator` by its `name`)."""
+    return integrator if isinstance(integrator, str) else integrator.name
 
 
 def stepper(plant: Plant, integrator: str | Integrator | None) -> str:
@@ -105,7 +110,7 @@ def _given_steps_so(plant: Plant, name: str, integrator: str | Integrator | None
     """
     if integrator is None or not isinstance(plant, SteppedPlant):
         return
-    wanted = integrator if isinstance(integrator, str) else integrator.name
+    wanted = _name(integrator)
     if wanted == plant.integrator:
         return
     has = f"steps with {plant.integrator!r}" if plant.integrator else "steps itself, without a choice"

@@ -197,9 +197,8 @@ class AdaptiveLaw:
         total = float(np.linalg.eigvalsh(sum(energies))[-1]) if energies else 0.0
         if total > 0:
             gain[: self.space.body_size, : self.space.body_size] *= bandwidth**2 / total
-        for k in range(len(self.kinds)):
-            start = self.space.body_size + n * k
-            gain[start : start + n, start : start + n] = np.diag(bandwidth**2 * np.diag(M))
+        for block in self._kind_slice.values():
+            gain[block, block] = np.diag(bandwidth**2 * np.diag(M))
         return config.gamma * gain
 
     @staticmethod
@@ -241,8 +240,7 @@ class AdaptiveLaw:
     def estimate(self) -> ParameterEstimate:
         """A copy of the current estimates."""
         model = self.robot.model
-        bodies = {model.names[j]: self.theta[BODY_PARAMETERS * k: BODY_PARAMETERS * (k + 1)].copy()
-                  for k, j in enumerate(self.joints)}
+        bodies = {model.names[j]: self.theta[block].copy() for j, block in self._blocks}
         joint_terms = {kind: self._joint_terms(kind).copy() for kind in ("viscous", "coulomb", "rotor_inertia")}
         return ParameterEstimate(self.theta.copy(), bodies, **joint_terms)
 
@@ -262,10 +260,9 @@ class AdaptiveLaw:
         return tuple(names)
 
     def _joint_terms(self, kind: str) -> np.ndarray:
-        if kind not in self.kinds:
+        if kind not in self._kind_slice:
             return np.zeros(self.n)
-        start = self.space.body_size + self.n * self.kinds.index(kind)
-        return self.theta[start : start + self.n]
+        return self.theta[self._kind_slice[kind]]
 
     def write(self, theta: np.ndarray | None = None) -> None:
         """Put theta (default: theta_hat) into the controller's model: the inertias of the adapted
@@ -276,14 +273,12 @@ class AdaptiveLaw:
         inertias, build = model.inertias, pin.Inertia.FromDynamicParameters
         for j, block in self._blocks:
             inertias[j] = build(theta[block])
-        if "rotor_inertia" in self.kinds:
-            start = self.space.body_size + self.n * self.kinds.index("rotor_inertia")
-            model.armature[:] = theta[start : start + self.n]
+        if "rotor_inertia" in self._kind_slice:
+            model.armature[:] = theta[self._kind_slice["rotor_inertia"]]
         if self._feed is not None:
             for row, kind in enumerate(("viscous", "coulomb")):
-                if kind in self.kinds:
-                    start = self.space.body_size + self.n * self.kinds.index(kind)
-                    self._feed[row] = theta[start : start + self.n]
+                if kind in self._kind_slice:
+                    self._feed[row] = theta[self._kind_slice[kind]]
 
     # ------------------------------------------------------------------ the terms
     def bind(self, feed: np.ndarray) -> None:
