@@ -75,6 +75,24 @@ weights = [0.5, 0.5]
 """
 
 
+def one_arm(top: str, robot: str = "", reference: str = '{ type = "constant", point = "start" }') -> str:
+    """A scenario "one-arm" of one leader L, sim_leader_2 at q0 = [0.4, -0.3, 0.8]: the lines `top`
+    (its duration, run keys) before it, `robot` (more keys) in its table."""
+    return f"""
+name = "one-arm"
+{top}
+
+[[leaders]]
+name = "L"
+urdf = "sim_leader_2.urdf"
+task_frame = "tip"
+task_axes = "xz"
+q0 = [0.4, -0.3, 0.8]
+reference = {reference}
+{robot}
+"""
+
+
 def write(folder: Path, text: str, name: str = "s.toml") -> Path:
     """Write the scenario `text` (dedented) to `folder/name`, next to an empty `meshes/` folder."""
     (folder / "meshes").mkdir(exist_ok=True)

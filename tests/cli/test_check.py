@@ -5,7 +5,7 @@ left arms); `run` prints the verdict of a robot that is not fine in one line bef
 import re
 
 import pytest
-from helpers import REPO
+from helpers import REPO, one_arm
 
 from robot_containment import cli
 from robot_containment.analysis.pose import PROBLEMS, check_pose
@@ -99,19 +99,7 @@ def test_check_of_a_missing_scenario_is_one_line(capsys):
 
 
 def _one_arm(viscous: float) -> str:
-    return f"""
-name = "one-arm"
-duration = 0.05
-
-[[leaders]]
-name = "L"
-urdf = "sim_leader_2.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.4, -0.3, 0.8]
-reference = {{ type = "constant", point = "start" }}
-plant = {{ viscous_friction = {viscous!r} }}
-"""
+    return one_arm("duration = 0.05", f"plant = {{ viscous_friction = {viscous!r} }}")
 
 
 def test_check_says_what_the_run_refuses_of_a_plant_that_the_step_cannot_integrate(tmp_path, capsys):

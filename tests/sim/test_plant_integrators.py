@@ -6,7 +6,7 @@ whatever the integrator said, and its header printed the name it ignored."""
 
 import numpy as np
 import pytest
-from helpers import paper_controller
+from helpers import one_arm, paper_controller
 
 from robot_containment import cli
 from robot_containment.control import Harmonic
@@ -62,23 +62,9 @@ def test_an_integrator_of_another_kind_is_refused_naming_both_kinds(plant, integ
 def _scenario(tmp_path, integrator: str, plant: str = "mujoco", viscous: float | None = None) -> str:
     table = f"plant = {{ viscous_friction = {viscous!r} }}" if viscous is not None else ""
     path = tmp_path / f"{integrator}-{plant}.toml"
-    path.write_text(f"""
-name = "one-arm"
-duration = 0.3
-control_period = 0.001
-plant = "{plant}"
-integrator = "{integrator}"
-
-[[leaders]]
-name = "L"
-urdf = "sim_leader_2.urdf"
-task_frame = "tip"
-task_axes = "xz"
-q0 = [0.4, -0.3, 0.8]
-torque_limit = 20.0
-reference = {{ type = "ellipse", center = [-0.5, 0.6], semi_axes = [0.15, 0.1] }}
-{table}
-""")
+    path.write_text(one_arm(f'duration = 0.3\ncontrol_period = 0.001\nplant = "{plant}"\nintegrator = "{integrator}"',
+                            f"torque_limit = 20.0\n{table}",
+                            reference="{ type = \"ellipse\", center = [-0.5, 0.6], semi_axes = [0.15, 0.1] }"))
     return str(path)
 
 
